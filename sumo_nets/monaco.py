@@ -1,0 +1,524 @@
+"""Monaco (MoST) network with its real bus lines matched to lanes.
+
+MoST's ``pt.osm`` lists each route relation's stops as nodes only (no ways),
+so netconvert's own public-transport import drops every stop ("Removed
+invalid stop"). Here the road net is built with netconvert (MoST's type maps
+and build options, ``--osm.elevation`` for lane z), and each line's stop nodes
+are matched to bus lanes: the node is projected with the net's projection,
+nearby bus lanes are candidates, and a Viterbi search over the candidates
+picks, per stop, the lane whose choice gives the shortest consistent bus path
+through all stops in order. Stops that cannot be matched are reported, never
+silently dropped.
+
+Lines file format (JSON, ``format = "ebus-lines/1"``)::
+
+    {"format": "ebus-lines/1", "net_file": "<name>.net.xml",
+     "stops_file": "<name>.busstops.add.xml",
+     "lines": [{"id": "1:SaintRoman", "name": "...", "operator": "...",
+                "osm_relation": 2207095, "invented": false,
+                "edges": ["e1", "e2", ...], "length_m": 5123.4,
+                "stops": [{"id": "...", "edge": "...", "lane": "..._0",
+                           "start_pos_m": 10.0, "end_pos_m": 30.0,
+                           "name": "...", "osm_node": 123}],
+                "unmatched_stops": [{"osm_node": 1, "name": "...",
+                                     "reason": "..."}]}]}
+
+``length_m`` is the driven distance from the first stop's position to the last
+stop's position along ``edges`` (junction-internal lengths not included).
+"""
+
+from __future__ import annotations
+
+import heapq
+import json
+import math
+import os
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import pandas as pd
+
+from ecp.errors import InputError
+from sumo_nets.osm_import import ImportedNetwork, import_osm
+
+__all__ = [
+    "MONACO_NETCONVERT_OPTIONS",
+    "MONACO_TYPEMAPS",
+    "MatchedLine",
+    "MatchedStop",
+    "MonacoNetwork",
+    "OsmStop",
+    "PtRelation",
+    "build_monaco",
+    "match_relation",
+    "parse_pt_relations",
+    "shared_data_dir",
+]
+
+#: MoST's type maps, in the order of its ``most.netcfg``.
+MONACO_TYPEMAPS: tuple[str, ...] = (
+    "osmNetconvert.typ.xml",
+    "osmNetconvertUrbanDe.typ.xml",
+    "osmNetconvertPedestrians.typ.xml",
+    "osmNetconvertBicycle.typ.xml",
+    "osmBidiRailNetconvert.typ.xml",
+)
+
+#: Options of MoST's ``most.netcfg`` that still apply (pt output is ours).
+MONACO_NETCONVERT_OPTIONS: tuple[str, ...] = (
+    "--osm.elevation",
+    "--roundabouts.guess",
+    "--tls.default-type", "actuated",
+    "--tls.min-dur", "5",
+    "--tls.max-dur", "30",
+    "--junctions.limit-turn-speed", "1",
+    "--no-turnarounds.tls",
+    "--crossings.guess",
+    "--default.crossing-width", "2.0",
+)
+
+STOP_LENGTH_M = 20.0
+_SEARCH_RADII_M = (25.0, 50.0, 100.0)
+_LATERAL_PENALTY = 5.0  # metres of driving that 1 m of stop-to-lane offset costs
+_MIN_LANE_LENGTH_M = 5.0
+
+
+def shared_data_dir() -> Path | None:
+    """``<repo>/../shared/data`` if present, else ``None``."""
+    path = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+    return path if path.is_dir() else None
+
+
+@dataclass(frozen=True)
+class OsmStop:
+    """A stop node of a route relation (WGS84 degrees)."""
+
+    node_id: int
+    lon_deg: float
+    lat_deg: float
+    name: str
+
+    def __post_init__(self) -> None:
+        if not (-180.0 <= self.lon_deg <= 180.0 and -90.0 <= self.lat_deg <= 90.0):
+            raise InputError(f"OsmStop {self.node_id}: lon/lat out of range")
+
+
+@dataclass(frozen=True)
+class PtRelation:
+    """One OSM ``route=bus`` relation with its ordered stop nodes.
+
+    ``invented`` is true for MoST's own lines (operator "MoST"), which do not
+    exist in reality.
+    """
+
+    relation_id: int
+    ref: str
+    name: str
+    operator: str
+    invented: bool
+    stops: tuple[OsmStop, ...]
+    missing_nodes: tuple[int, ...] = ()
+
+
+def parse_pt_relations(pt_osm: os.PathLike | str, route: str = "bus") -> list[PtRelation]:
+    """Read the ``route=<route>`` relations of an OSM XML file.
+
+    Stop members are the ``node`` members whose role starts with ``stop`` or
+    ``platform``; members referring to nodes absent from the file are listed in
+    ``missing_nodes``.
+    """
+    path = Path(pt_osm)
+    if not path.is_file():
+        raise InputError(f"{path}: file not found")
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise InputError(f"{path}: broken OSM XML: {exc}") from None
+    nodes: dict[int, OsmStop] = {}
+    for n in root.iter("node"):
+        tags = {t.get("k"): t.get("v") for t in n.iter("tag")}
+        nid = int(n.get("id"))
+        nodes[nid] = OsmStop(nid, float(n.get("lon")), float(n.get("lat")), tags.get("name", ""))
+    out = []
+    for rel in root.iter("relation"):
+        tags = {t.get("k"): t.get("v") for t in rel.iter("tag")}
+        if tags.get("route") != route:
+            continue
+        stops, missing = [], []
+        for m in rel.iter("member"):
+            role = m.get("role") or ""
+            if m.get("type") != "node" or not role.startswith(("stop", "platform")):
+                continue
+            ref = int(m.get("ref"))
+            (stops.append(nodes[ref]) if ref in nodes else missing.append(ref))
+        operator = tags.get("operator", "")
+        out.append(
+            PtRelation(
+                relation_id=int(rel.get("id")),
+                ref=tags.get("ref", rel.get("id")),
+                name=tags.get("name", ""),
+                operator=operator,
+                invented=operator == "MoST",
+                stops=tuple(stops),
+                missing_nodes=tuple(missing),
+            )
+        )
+    return out
+
+
+@dataclass(frozen=True)
+class MatchedStop:
+    """A stop placed on a lane (positions in metres from the lane start)."""
+
+    osm_node: int
+    name: str
+    edge: str
+    lane: str
+    pos_m: float
+    start_pos_m: float
+    end_pos_m: float
+    offset_m: float
+
+
+@dataclass(frozen=True)
+class MatchedLine:
+    """A relation routed through its matched stops."""
+
+    relation: PtRelation
+    edges: tuple[str, ...]
+    stops: tuple[MatchedStop, ...]
+    unmatched: tuple[tuple[int, str, str], ...]  # (osm_node, name, reason)
+    length_m: float
+
+
+@dataclass
+class _Cand:
+    edge: object
+    lane: object
+    pos_m: float
+    offset_m: float
+
+
+def _candidates(net, stop: OsmStop) -> list[_Cand]:
+    x, y = net.convertLonLat2XY(stop.lon_deg, stop.lat_deg)
+    for radius in _SEARCH_RADII_M:
+        best: dict[str, _Cand] = {}
+        for lane, dist in net.getNeighboringLanes(x, y, r=radius, includeJunctions=False):
+            edge = lane.getEdge()
+            if edge.getFunction() or not lane.allows("bus"):
+                continue
+            if lane.getLength() < _MIN_LANE_LENGTH_M:
+                continue
+            pos, offset = lane.getClosestLanePosAndDist((x, y))
+            old = best.get(edge.getID())
+            # Buses stop on the rightmost lane they may use.
+            if old is None or lane.getIndex() < old.lane.getIndex():
+                best[edge.getID()] = _Cand(edge, lane, float(pos), float(offset))
+        if best:
+            return sorted(best.values(), key=lambda c: (c.offset_m, c.edge.getID()))
+    return []
+
+
+def _bus_paths(src_edge, targets: set[str], max_cost_m: float) -> dict[str, tuple[float, list]]:
+    """Bounded Dijkstra from the end of ``src_edge`` to the start of targets.
+
+    Returns ``{target_id: (cost_m, [edges after src up to and incl. target])}``.
+    """
+    dist = {src_edge.getID(): 0.0}
+    prev: dict[str, object] = {}
+    heap = [(0.0, 0, src_edge)]
+    found: dict[str, tuple[float, list]] = {}
+    counter = 1
+    settled = set()
+    while heap and len(found) < len(targets):
+        d, _, edge = heapq.heappop(heap)
+        eid = edge.getID()
+        if eid in settled:
+            continue
+        settled.add(eid)
+        nd_base = d if edge is src_edge else d + edge.getLength()
+        if edge is not src_edge and eid in targets:
+            path, cur = [], edge
+            while cur is not src_edge:
+                path.append(cur)
+                cur = prev[cur.getID()]
+            found[eid] = (d, path[::-1])
+        if nd_base > max_cost_m:
+            continue
+        for nxt in edge.getAllowedOutgoing("bus"):
+            nid = nxt.getID()
+            if nxt.getFunction():
+                continue
+            # The source edge may be re-entered (loop back to an earlier pos).
+            if nid == src_edge.getID() and src_edge.getID() in targets:
+                key_d = nd_base
+                if src_edge.getID() not in found or key_d < found[src_edge.getID()][0]:
+                    path, cur = [], edge
+                    while cur is not src_edge:
+                        path.append(cur)
+                        cur = prev[cur.getID()]
+                    found[src_edge.getID()] = (key_d, path[::-1] + [src_edge])
+                continue
+            if nid not in dist or nd_base < dist[nid]:
+                dist[nid] = nd_base
+                prev[nid] = edge
+                heapq.heappush(heap, (nd_base, counter, nxt))
+                counter += 1
+    return found
+
+
+def _place(c: _Cand, osm: OsmStop) -> MatchedStop:
+    lane_len = c.lane.getLength()
+    length = min(STOP_LENGTH_M, lane_len)
+    start = min(max(0.0, c.pos_m - length / 2.0), lane_len - length)
+    return MatchedStop(
+        osm_node=osm.node_id, name=osm.name, edge=c.edge.getID(), lane=c.lane.getID(),
+        pos_m=round(c.pos_m, 2), start_pos_m=round(start, 2),
+        end_pos_m=round(start + length, 2), offset_m=round(c.offset_m, 2),
+    )
+
+
+def match_relation(net, relation: PtRelation) -> MatchedLine:
+    """Match a relation's stops to bus lanes and route through them in order.
+
+    Parameters
+    ----------
+    net : sumolib.net.Net
+        Network read with :func:`sumolib.net.readNet`.
+    relation : PtRelation
+
+    Returns
+    -------
+    MatchedLine
+        ``unmatched`` names every stop left out and why.
+    """
+    unmatched: list[tuple[int, str, str]] = [
+        (n, "", "node missing from the OSM file") for n in relation.missing_nodes
+    ]
+    # Viterbi layers: each state is (cost, cand, stop, back_state, path_edges).
+    layers: list[list[tuple]] = []
+    last_xy = None
+    for stop in relation.stops:
+        cands = _candidates(net, stop)
+        if not cands:
+            unmatched.append((stop.node_id, stop.name,
+                              f"no bus lane within {_SEARCH_RADII_M[-1]:.0f} m"))
+            continue
+        xy = net.convertLonLat2XY(stop.lon_deg, stop.lat_deg)
+        if not layers:
+            layers.append([(_LATERAL_PENALTY * c.offset_m, c, stop, None, []) for c in cands])
+            last_xy = xy
+            continue
+        crow_m = math.dist(xy, last_xy)
+        max_cost = 3.0 * crow_m + 1500.0
+        targets = {c.edge.getID() for c in cands}
+        new_states = []
+        best_in: dict[int, tuple] = {}
+        for si, (cost, pc, _, _, _) in enumerate(layers[-1]):
+            paths = _bus_paths(pc.edge, targets, max_cost)
+            for ci, c in enumerate(cands):
+                if c.edge is pc.edge and c.pos_m >= pc.pos_m:
+                    step, edges = c.pos_m - pc.pos_m, []
+                elif c.edge.getID() in paths:
+                    d, edges = paths[c.edge.getID()]
+                    step = pc.edge.getLength() - pc.pos_m + d + c.pos_m
+                else:
+                    continue
+                if step > max_cost:
+                    continue
+                total = cost + step + _LATERAL_PENALTY * c.offset_m
+                if ci not in best_in or total < best_in[ci][0]:
+                    best_in[ci] = (total, c, stop, si, edges)
+        for ci in sorted(best_in):
+            new_states.append(best_in[ci])
+        if not new_states:
+            unmatched.append((stop.node_id, stop.name,
+                              "no bus path from the previous matched stop"))
+            continue
+        layers.append(new_states)
+        last_xy = xy
+
+    if not layers:
+        return MatchedLine(relation, (), (), tuple(unmatched), 0.0)
+    # Back-trace the cheapest final state.
+    si = min(range(len(layers[-1])), key=lambda i: layers[-1][i][0])
+    chain = []
+    for layer in reversed(layers):
+        state = layer[si]
+        chain.append(state)
+        si = state[3]
+    chain.reverse()
+    first = chain[0][1]
+    edges = [first.edge]
+    length_m = -first.pos_m
+    for _, c, _, _, path in chain[1:]:
+        for e in path:
+            length_m += edges[-1].getLength()
+            edges.append(e)
+    length_m += chain[-1][1].pos_m
+    stops = tuple(_place(c, stop) for _, c, stop, _, _ in chain)
+    order = {s.node_id: i for i, s in enumerate(relation.stops)}
+    unmatched.sort(key=lambda u: order.get(u[0], -1))
+    return MatchedLine(
+        relation=relation,
+        edges=tuple(e.getID() for e in edges),
+        stops=stops,
+        unmatched=tuple(unmatched),
+        length_m=round(length_m, 1),
+    )
+
+
+@dataclass(frozen=True)
+class MonacoNetwork:
+    """Monaco net plus matched bus lines.
+
+    Attributes
+    ----------
+    network : ImportedNetwork
+        netconvert's outputs (its stops/ptlines files are empty for Monaco).
+    busstops_file : Path
+        ``busStop`` additional file of the matched stops (``lines`` non-empty).
+    lines_file : Path
+        Matched lines, JSON format described in the module docstring.
+    report : pandas.DataFrame
+        One row per relation: line_id, name, operator, invented,
+        stops_in_relation, stops_matched, length_m, unmatched.
+    """
+
+    network: ImportedNetwork
+    busstops_file: Path
+    lines_file: Path
+    report: pd.DataFrame = field(compare=False)
+
+
+def _stop_ids(lines: list[MatchedLine]) -> dict[tuple[int, str], str]:
+    """Stable busStop id per (osm node, lane); suffix only where a node has several lanes."""
+    lanes: dict[int, list[str]] = {}
+    for ml in lines:
+        for s in ml.stops:
+            lanes.setdefault(s.osm_node, [])
+            if s.lane not in lanes[s.osm_node]:
+                lanes[s.osm_node].append(s.lane)
+    ids = {}
+    for node, ls in lanes.items():
+        for i, lane in enumerate(sorted(ls)):
+            ids[(node, lane)] = f"stop{node}" if len(ls) == 1 else f"stop{node}_{i}"
+    return ids
+
+
+def _write_outputs(lines: list[MatchedLine], net_name: str, busstops: Path, lines_file: Path) -> None:
+    ids = _stop_ids(lines)
+    served: dict[str, set[str]] = {}
+    placed: dict[str, MatchedStop] = {}
+    for ml in lines:
+        for s in ml.stops:
+            sid = ids[(s.osm_node, s.lane)]
+            served.setdefault(sid, set()).add(ml.relation.ref)
+            placed[sid] = s
+    rows = ['<?xml version="1.0" encoding="UTF-8"?>', "<additional>"]
+    for sid in sorted(placed):
+        s = placed[sid]
+        rows.append(
+            f'    <busStop id={quoteattr(sid)} name={quoteattr(s.name)} lane={quoteattr(s.lane)} '
+            f'startPos="{s.start_pos_m:.2f}" endPos="{s.end_pos_m:.2f}" friendlyPos="true" '
+            f'lines={quoteattr(" ".join(sorted(served[sid])))}/>'
+        )
+    rows.append("</additional>")
+    busstops.write_text("\n".join(rows) + "\n", encoding="utf-8")
+    doc = {
+        "format": "ebus-lines/1",
+        "net_file": f"{net_name}.net.xml",
+        "stops_file": busstops.name,
+        "lines": [
+            {
+                "id": ml.relation.ref,
+                "name": ml.relation.name,
+                "operator": ml.relation.operator,
+                "osm_relation": ml.relation.relation_id,
+                "invented": ml.relation.invented,
+                "edges": list(ml.edges),
+                "length_m": ml.length_m,
+                "stops": [
+                    {
+                        "id": ids[(s.osm_node, s.lane)], "edge": s.edge, "lane": s.lane,
+                        "start_pos_m": s.start_pos_m, "end_pos_m": s.end_pos_m,
+                        "name": s.name, "osm_node": s.osm_node,
+                    }
+                    for s in ml.stops
+                ],
+                "unmatched_stops": [
+                    {"osm_node": n, "name": nm, "reason": r} for n, nm, r in ml.unmatched
+                ],
+            }
+            for ml in lines
+        ],
+    }
+    lines_file.write_text(json.dumps(doc, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
+
+
+def _report(lines: list[MatchedLine]) -> pd.DataFrame:
+    return pd.DataFrame(
+        [
+            {
+                "line_id": ml.relation.ref,
+                "name": ml.relation.name,
+                "operator": ml.relation.operator,
+                "invented": ml.relation.invented,
+                "stops_in_relation": len(ml.relation.stops) + len(ml.relation.missing_nodes),
+                "stops_matched": len(ml.stops),
+                "length_m": ml.length_m,
+                "unmatched": "; ".join(f"{n} {nm}: {r}".strip() for n, nm, r in ml.unmatched),
+            }
+            for ml in lines
+        ]
+    )
+
+
+def build_monaco(data_dir: os.PathLike | str | None, out_dir: os.PathLike | str) -> MonacoNetwork:
+    """Build the Monaco net and match its bus lines (cached under ``out_dir``).
+
+    Parameters
+    ----------
+    data_dir : path or None
+        Folder with ``network.osm``, ``pt.osm`` and ``typemap/`` (MoST's
+        ``tools/data``); ``None``: ``<repo>/../shared/data/most``.
+    out_dir : path
+        Cache root (see :func:`sumo_nets.osm_import.import_osm`).
+    """
+    if data_dir is None:
+        shared = shared_data_dir()
+        if shared is None:
+            raise InputError("Monaco data: <repo>/../shared/data not found; pass --data DIR")
+        data_dir = shared / "most"
+    data = Path(data_dir)
+    for rel in ("network.osm", "pt.osm", *(f"typemap/{t}" for t in MONACO_TYPEMAPS)):
+        if not (data / rel).is_file():
+            raise InputError(f"{data / rel}: file not found (Monaco data folder {data})")
+    net_files = import_osm(
+        data / "network.osm", out_dir,
+        typemap_files=[data / "typemap" / t for t in MONACO_TYPEMAPS],
+        name="monaco", netconvert_options=MONACO_NETCONVERT_OPTIONS,
+    )
+    entry = net_files.net_file.parent
+    # pt.osm is not part of the netconvert key: the matching gets its own marker.
+    pt_bytes = (data / "pt.osm").read_bytes()
+    import hashlib
+
+    pt_key = hashlib.sha256(pt_bytes + b"match-v1").hexdigest()[:16]
+    busstops = entry / f"monaco.busstops.{pt_key}.add.xml"
+    lines_file = entry / f"monaco.lines.{pt_key}.json"
+    report_file = entry / f"monaco.lines.{pt_key}.csv"
+    if not (busstops.is_file() and lines_file.is_file() and report_file.is_file()):
+        import sumolib
+
+        net = sumolib.net.readNet(str(net_files.net_file))
+        matched = [match_relation(net, r) for r in parse_pt_relations(data / "pt.osm")]
+        tmp = [p.with_suffix(p.suffix + ".tmp") for p in (busstops, lines_file, report_file)]
+        _write_outputs(matched, "monaco", tmp[0], tmp[1])
+        _report(matched).to_csv(tmp[2], index=False)
+        for t, p in zip(tmp, (busstops, lines_file, report_file)):
+            t.replace(p)
+    report = pd.read_csv(report_file, keep_default_na=False)
+    return MonacoNetwork(net_files, busstops, lines_file, report)
