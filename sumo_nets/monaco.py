@@ -420,8 +420,10 @@ def _write_outputs(lines: list[MatchedLine], net_name: str, busstops: Path, line
     rows = ['<?xml version="1.0" encoding="UTF-8"?>', "<additional>"]
     for sid in sorted(placed):
         s = placed[sid]
+        # sumo rejects empty attributes: an unnamed stop gets no name attribute.
+        name = f" name={quoteattr(s.name)}" if s.name else ""
         rows.append(
-            f'    <busStop id={quoteattr(sid)} name={quoteattr(s.name)} lane={quoteattr(s.lane)} '
+            f'    <busStop id={quoteattr(sid)}{name} lane={quoteattr(s.lane)} '
             f'startPos="{s.start_pos_m:.2f}" endPos="{s.end_pos_m:.2f}" friendlyPos="true" '
             f'lines={quoteattr(" ".join(sorted(served[sid])))}/>'
         )
@@ -506,7 +508,7 @@ def build_monaco(data_dir: os.PathLike | str | None, out_dir: os.PathLike | str)
     pt_bytes = (data / "pt.osm").read_bytes()
     import hashlib
 
-    pt_key = hashlib.sha256(pt_bytes + b"match-v1").hexdigest()[:16]
+    pt_key = hashlib.sha256(pt_bytes + b"match-v2").hexdigest()[:16]
     busstops = entry / f"monaco.busstops.{pt_key}.add.xml"
     lines_file = entry / f"monaco.lines.{pt_key}.json"
     report_file = entry / f"monaco.lines.{pt_key}.csv"

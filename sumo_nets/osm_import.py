@@ -8,7 +8,7 @@ Known SUMO 1.28 problems handled here:
 
 * netconvert writes ``lines=""`` on bus stops that no line serves, and ``sumo``
   rejects the empty attribute ("Attribute 'lines' ... is empty"): the attribute
-  is dropped.
+  is dropped (so is an empty ``name=""``, rejected the same way).
 * every output starts with a comment holding a time stamp and the absolute
   paths of the call, so the files would differ between runs and cache dirs:
   that leading comment is stripped.
@@ -57,7 +57,7 @@ PT_OPTIONS: tuple[str, ...] = (
 )
 
 # Bump when the post-processing changes, so old cache entries are not reused.
-_PIPELINE_VERSION = "1"
+_PIPELINE_VERSION = "2"
 _MANIFEST = "import.json"
 
 
@@ -171,7 +171,8 @@ def _pbf_to_osm(pbf: Path, out: Path) -> None:
 
 
 _HEADER_COMMENT = re.compile(rb"\A(<\?xml[^>]*\?>\s*)<!--.*?-->\s*", re.S)
-_EMPTY_LINES = re.compile(rb'\s+lines=""')
+# sumo rejects empty attributes on stopping places; lines="" and name="" carry nothing.
+_EMPTY_LINES = re.compile(rb'\s+(?:lines|name)=""')
 
 
 def _normalise(path: Path, *, drop_empty_lines: bool = False) -> None:
