@@ -1,0 +1,124 @@
+"""Static plan data (vehicle blocks + charging slots) and an independent plan checker."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ecp.errors import InputError
+from scheduler.connections import TripArrays, connect, simulate_block
+from scheduler.model import Instance
+
+
+@dataclass(frozen=True)
+class StaticPlanConfig:
+    """Knobs of the static planner.
+
+    safety_margin multiplies the ECP empty-road energy of every trip; milp_max_trips is the largest
+    instance handed to the MILP (the heuristic takes larger ones); max_gap_s drops connections with
+    longer idle gaps from the MILP to keep it sparse (None keeps all).
+    """
+
+    safety_margin: float = 1.15
+    min_charge_s: float = 300.0
+    milp_max_trips: int = 120
+    milp_time_limit_s: float = 30.0
+    max_gap_s: float | None = 7200.0
+    fleet_weight_eur: float = 1000.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.safety_margin) and 0.5 <= self.safety_margin <= 3.0):
+            raise InputError(f"static plan safety_margin: must be in [0.5, 3], got {self.safety_margin!r}")
+        if self.min_charge_s < 0 or self.milp_time_limit_s <= 0 or self.milp_max_trips < 0:
+            raise InputError("static plan min_charge_s/milp_time_limit_s/milp_max_trips: out of range")
+        if self.max_gap_s is not None and self.max_gap_s <= 0:
+            raise InputError("static plan max_gap_s: must be positive or None")
+
+
+@dataclass(frozen=True)
+class ChargingSlot:
+    """Planned charging of ``block_id`` at ``charger_id`` before trip ``before_trip_id``."""
+
+    block_id: int
+    charger_id: str
+    before_trip_id: str
+    start_s: float
+    end_s: float
+    energy_j: float
+
+
+@dataclass(frozen=True)
+class Block:
+    block_id: int
+    trip_ids: tuple[str, ...]
+    start_energy_j: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class FleetLowerBound:
+    overlap: int
+    energy: int
+
+    @property
+    def value(self) -> int:
+        return max(self.overlap, self.energy)
+
+
+@dataclass(frozen=True)
+class Plan:
+    blocks: tuple[Block, ...]
+    charging: tuple[ChargingSlot, ...]
+    method: str
+    status: str
+    solve_time_s: float
+    lower_bound: FleetLowerBound
+    safety_margin: float
+    objective: float
+
+    @property
+    def fleet_size(self) -> int:
+        return len(self.blocks)
+
+    def block_of(self) -> dict[str, int]:
+        return {tid: b.block_id for b in self.blocks for tid in b.trip_ids}
+
+
+def planning_energy(instance: Instance, safety_margin: float) -> np.ndarray:
+    return instance.timetable.column("planned_energy_j").astype(float) * safety_margin
+
+
+def check_plan(plan: Plan, instance: Instance, min_charge_s: float = 0.0) -> list[str]:
+    """All violations of a plan: coverage, double booking, energy/reserve, charger capacity."""
+    tt = instance.timetable
+    ta = TripArrays.build(instance, planning_energy(instance, plan.safety_margin))
+    problems: list[str] = []
+    seen = [tid for b in plan.blocks for tid in b.trip_ids]
+    if sorted(seen) != sorted(t.trip_id for t in tt.trips):
+        problems.append("trips are not covered exactly once")
+    slots = {(s.block_id, s.before_trip_id): s for s in plan.charging}
+    for b in plan.blocks:
+        idx = [tt.index[t] for t in b.trip_ids]
+        dur = []
+        for k in range(1, len(idx)):
+            s = slots.get((b.block_id, b.trip_ids[k]))
+            if s is not None:
+                c = connect(instance, ta, np.array([idx[k - 1]]), np.array([idx[k]]), min_charge_s)
+                ch = int(c["charger"][0])
+                if ch < 0 or instance.chargers[ch].charger_id != s.charger_id:
+                    problems.append(f"block {b.block_id}: slot at {s.charger_id} not on its connection")
+                elif s.start_s < c["charge_start_s"][0] - 1e-6 or s.end_s > c["charge_end_s"][0] + 1e-6:
+                    problems.append(f"block {b.block_id}: slot before {s.before_trip_id} outside its window")
+            dur.append(0.0 if s is None else s.end_s - s.start_s)
+        ok, _, msgs = simulate_block(instance, ta, idx, dur, min_charge_s)
+        problems += [f"block {b.block_id}: {m}" for m in msgs]
+    for c in instance.chargers:
+        ev = sorted([(s.start_s, 1) for s in plan.charging if s.charger_id == c.charger_id]
+                    + [(s.end_s, -1) for s in plan.charging if s.charger_id == c.charger_id])
+        level = 0
+        for _, d in ev:  # ends sort before starts at equal times, so touching slots do not overlap
+            level += d
+            if level > c.points:
+                problems.append(f"charger {c.charger_id}: more than {c.points} buses at once")
+                break
+    return problems

@@ -1,0 +1,28 @@
+"""Static planning entry point: the exact MILP for small/medium days, the heuristic beyond."""
+
+from __future__ import annotations
+
+from scheduler.heuristic import solve_heuristic
+from scheduler.milp import solve_milp
+from scheduler.model import Instance
+from scheduler.plan import Plan, StaticPlanConfig
+
+
+def plan_static(instance: Instance, config: StaticPlanConfig = StaticPlanConfig(), method: str = "auto") -> Plan:
+    """Plan blocks and charging slots before the day.
+
+    Parameters
+    ----------
+    method : "auto" (MILP up to ``config.milp_max_trips`` trips, else heuristic), "milp" or "heuristic".
+        If the MILP returns no solution within its time limit, the heuristic plan is returned.
+    """
+    from ecp.errors import InputError
+
+    if method not in ("auto", "milp", "heuristic"):
+        raise InputError(f"static plan method: unknown method {method!r} (auto, milp, heuristic)")
+    use_milp = method == "milp" or (method == "auto" and len(instance.timetable) <= config.milp_max_trips)
+    if use_milp:
+        plan = solve_milp(instance, config)
+        if plan is not None:
+            return plan
+    return solve_heuristic(instance, config)
