@@ -1,0 +1,113 @@
+"""Longitudinal dynamics and the remaining energy of a predicted profile (eqs. 9-13)."""
+from __future__ import annotations
+
+import numpy as np
+
+from .params import GRAVITY_MPS2, BusParams
+
+
+def segment_kinematics(distance_m, speed_mps, accel_limit_mps2: float, decel_limit_mps2: float):
+    """Per-segment speed, acceleration and duration of a profile given at route points.
+
+    Parameters
+    ----------
+    distance_m : array (n,), cumulative distance of the points [m], strictly increasing.
+    speed_mps : array (n,), speed at the points [m/s], >= 0.
+    accel_limit_mps2, decel_limit_mps2 : limits used for segments that start and end at rest.
+
+    Returns
+    -------
+    (speed_mps, accel_mps2, duration_s) : three arrays (n-1,) for the segments.
+
+    Notes
+    -----
+    Eqs. (8)-(10) with constant acceleration on a segment:
+
+    .. math:: \\Delta t_i = \\frac{2 (d_{i+1} - d_i)}{v_i + v_{i+1}}, \\quad
+              v_{s,i} = \\tfrac12 (v_i + v_{i+1}), \\quad
+              a_{s,i} = \\frac{v_{i+1} - v_i}{\\Delta t_i}
+
+    A segment with both ends at rest (two stops in a row, or standing just before a stop) has
+    no finite constant-acceleration time; it is driven as the accel-decel triangle allowed by
+    the limits, :math:`\\Delta t = \\sqrt{2\\Delta d (1/a_{acc} + 1/|a_{dec}|)}`, with mean speed
+    :math:`\\Delta d / \\Delta t` and zero mean acceleration.
+    """
+    d = np.asarray(distance_m, dtype=float)
+    v = np.asarray(speed_mps, dtype=float)
+    dd = np.diff(d)
+    vsum = v[:-1] + v[1:]
+    rest = vsum <= 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dt = 2.0 * dd / vsum
+        accel = np.diff(v) / dt
+    v_seg = 0.5 * vsum
+    if rest.any():
+        tri = np.sqrt(2.0 * dd[rest] * (1.0 / accel_limit_mps2 - 1.0 / decel_limit_mps2))
+        dt[rest] = tri
+        v_seg[rest] = dd[rest] / tri
+        accel[rest] = 0.0
+    return v_seg, accel, dt
+
+
+def wheel_force_n(accel_mps2, speed_mps, mass_kg, params: BusParams, grade=None) -> np.ndarray:
+    """Mean driving force at the wheels [N], eq. (11), with an optional road-grade term.
+
+    .. math:: F = m_{eff} a + c_r m g \\cos\\theta + c_a v^2 + m g \\sin\\theta,
+              \\quad \\tan\\theta = \\text{grade}
+
+    Without grade this is eq. (11) exactly (the paper's route is flat).
+    """
+    a = np.asarray(accel_mps2, dtype=float)
+    v = np.asarray(speed_mps, dtype=float)
+    force = (params.effective_mass_factor * mass_kg * a
+             + params.aero_coef_kg_per_m * v * v)
+    if grade is None:
+        return force + params.rolling_coef * mass_kg * GRAVITY_MPS2
+    g = np.asarray(grade, dtype=float)
+    inv = 1.0 / np.sqrt(1.0 + g * g)
+    return force + mass_kg * GRAVITY_MPS2 * (params.rolling_coef + g) * inv
+
+
+def inverter_power_w(speed_mps, force_n, params: BusParams) -> np.ndarray:
+    """Electric power at the traction inverter plus auxiliaries [W], eq. (12).
+
+    .. math:: P_{inv} = F v + P_{loss}(v, F) + P_{aux}
+    """
+    v = np.asarray(speed_mps, dtype=float)
+    f = np.asarray(force_n, dtype=float)
+    return f * v + params.loss(v, f) + params.aux_power_w
+
+
+def segment_energy_j(distance_m, speed_mps, mass_kg: float, params: BusParams,
+                     segment_grade=None) -> np.ndarray:
+    """Energy of each segment of a profile [J]: P_inv,i (t_{i+1} - t_i), the terms of eq. (13).
+
+    Parameters
+    ----------
+    distance_m, speed_mps : arrays (n,) at the profile's points.
+    mass_kg : vehicle mass [kg].
+    segment_grade : optional array (n-1,) of segment grades [-].
+    """
+    v_seg, accel, dt = segment_kinematics(distance_m, speed_mps, params.accel_limit_mps2,
+                                          params.decel_limit_mps2)
+    force = wheel_force_n(accel, v_seg, mass_kg, params, segment_grade)
+    return inverter_power_w(v_seg, force, params) * dt
+
+
+def remaining_energy_j(profile, mass_kg: float, params: BusParams = BusParams()) -> float:
+    """Predicted energy to drive the rest of the route [J], eq. (13).
+
+    Parameters
+    ----------
+    profile : a :class:`ecp.velocity.VelocityProfile` (distance_m, speed_mps, segment_grade).
+    mass_kg : vehicle mass m [kg] (the processed ECAS weight).
+    params : the vehicle model.
+
+    Notes
+    -----
+    .. math:: E_{remaining} = \\sum_{i=I}^{N-1} P_{inv,i} (\\tilde t_{i+1} - \\tilde t_i)
+    """
+    if profile.speed_mps.size < 2:
+        return 0.0
+    return float(np.sum(segment_energy_j(profile.distance_m, profile.speed_mps, mass_kg, params,
+                                         profile.segment_grade)))

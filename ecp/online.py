@@ -1,0 +1,260 @@
+"""The on-line predictor of one bus: eqs. (1)-(15) fed step by step (section II)."""
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from enum import IntFlag
+from typing import NamedTuple, Optional
+
+import numpy as np
+
+from .energy import segment_energy_j
+from .errors import InputError
+from .matching import RouteTracker
+from .params import GRAVITY_MPS2, BusParams
+from .route import Route
+from .tables import prediction_tables
+from .velocity import VelocityProfile, envelope_after_sq, predict_velocity
+
+
+class ECPFlag(IntFlag):
+    """Conditions met by one update; several may hold at once."""
+
+    NONE = 0
+    BAD_GPS = 1          #: lon/lat missing or not finite: position held
+    OFF_ROUTE = 2        #: fix too far from the route: position held
+    JUMPED = 4           #: the tracker re-found the route ahead (e.g. after a teleport)
+    BAD_SPEED = 8        #: speed missing, negative or not finite: last speed held
+    BAD_POWER = 16       #: U or I not finite: last power held for the integral
+    BAD_TIME = 32        #: time did not advance: no energy integrated
+    MASS_UNREGISTERED = 64  #: no processed ECAS weight yet: raw or initial mass used
+
+
+class ECPEstimate(NamedTuple):
+    """What the predictor reports after an update (SI units)."""
+
+    time_s: float
+    index: int                 #: matched point I
+    distance_m: float          #: travelled distance along the route from its start
+    offset_m: float            #: distance of the fix from the route
+    speed_mps: float           #: the speed used
+    mass_kg: float             #: processed ECAS mass used
+    energy_consumed_j: float   #: eq. (14)
+    energy_remaining_j: float  #: eq. (13)
+    energy_trip_j: float       #: eq. (15)
+    flags: int                 #: ECPFlag bits
+
+
+#: Points of the route over which the state-dependent part of the profile is evaluated first.
+_WINDOW = 24
+
+
+class OnlineECP:
+    """On-line energy consumption prediction for one bus on one trip.
+
+    Parameters
+    ----------
+    route : the trip's route, with lon/lat (or x/y for :meth:`update_xy`).
+    params : vehicle model and prediction limits.
+    initial_mass_kg : mass used until the first processed ECAS weight; None uses the raw
+        ECAS value of the first update.
+    tracker_options : keyword arguments of :class:`ecp.matching.RouteTracker`.
+
+    Notes
+    -----
+    Per update: the fix is map-matched (tracking, eq. 1 on recovery); the consumed energy
+    integrates the measured U I (eq. 14, trapezoidal); the processed ECAS mass registers only
+    while standing still, not kneeled, pedal released, and is held otherwise; the remaining
+    energy (13) is that of the profile (2)-(8) predicted from the matched point and speed;
+    :math:`E_{trip} = E_{consumed} + E_{remaining}` (15).
+
+    The remaining energy is evaluated without building the whole profile: beyond the first
+    point where the measured speed's cone no longer binds, the profile equals the route's
+    state-free profile (see :mod:`ecp.tables`), whose segment energies are summed once per
+    mass and reused, so an update touches only the few points the bus's state influences.
+    """
+
+    def __init__(self, route: Route, params: BusParams = BusParams(), *,
+                 initial_mass_kg: Optional[float] = None, **tracker_options) -> None:
+        if initial_mass_kg is not None and not (math.isfinite(initial_mass_kg) and initial_mass_kg > 0):
+            raise InputError(f"OnlineECP.initial_mass_kg: must be > 0, got {initial_mass_kg!r}")
+        self.route = route
+        self.params = params
+        self.tables = prediction_tables(route, params)
+        self.tracker = RouteTracker(route, **tracker_options) if route.has_geometry else None
+        self._free_speed = np.sqrt(self.tables.free_m2ps2)
+        self._seg_grade = route.segment_grade()
+        self._suffix_cache: "OrderedDict[float, tuple]" = OrderedDict()
+        self._mass: Optional[float] = initial_mass_kg
+        self._mass_registered = False
+        self._energy_j = 0.0
+        self._last_time: Optional[float] = None
+        self._last_power = 0.0
+        self._speed = 0.0
+        self._index = 0
+        self._distance = float(route.distance_m[0])
+        self.last: Optional[ECPEstimate] = None
+
+    # ------------------------------------------------------------------ inputs
+    def update(self, time_s: float, lon_deg: float, lat_deg: float, speed_mps: float,
+               voltage_v: float, current_a: float, mass_ecas_kg: float, standstill: bool,
+               kneeling: bool = False, pedal_pressed: bool = False) -> ECPEstimate:
+        """Feed one sample of the bus's signals (GPS in lon/lat) and predict.
+
+        Parameters
+        ----------
+        time_s : sample time [s].
+        lon_deg, lat_deg : GPS fix [deg].
+        speed_mps : vehicle speed v_v [m/s].
+        voltage_v, current_a : traction-inverter DC voltage [V] and current [A].
+        mass_ecas_kg : ECAS weight estimate [kg].
+        standstill, kneeling, pedal_pressed : vehicle flags.
+        """
+        flags = 0
+        if math.isfinite(lon_deg) and math.isfinite(lat_deg) and self.tracker is not None:
+            x, y = self.route.gps_to_xy(lon_deg, lat_deg)
+        else:
+            x = y = math.nan
+        return self._step(time_s, x, y, speed_mps, voltage_v * current_a, mass_ecas_kg,
+                          standstill, kneeling, pedal_pressed, flags)
+
+    def update_xy(self, time_s: float, x_m: float, y_m: float, speed_mps: float,
+                  voltage_v: float, current_a: float, mass_ecas_kg: float, standstill: bool,
+                  kneeling: bool = False, pedal_pressed: bool = False) -> ECPEstimate:
+        """As :meth:`update`, with the position already in the route's x/y [m]."""
+        return self._step(time_s, x_m, y_m, speed_mps, voltage_v * current_a, mass_ecas_kg,
+                          standstill, kneeling, pedal_pressed, 0)
+
+    def _step(self, time_s, x, y, speed, power, mass_ecas, standstill, kneeling, pedal, flags):
+        # eq. (14): trapezoidal integral of U I
+        if not math.isfinite(power):
+            flags |= ECPFlag.BAD_POWER
+            power = self._last_power
+        last_t = self._last_time
+        dt = 0.0
+        if last_t is not None:
+            dt = time_s - last_t
+            if not dt > 0.0:
+                flags |= ECPFlag.BAD_TIME
+                dt = 0.0
+            else:
+                self._energy_j += 0.5 * (power + self._last_power) * dt
+        if dt > 0.0 or last_t is None:
+            self._last_time = time_s
+        self._last_power = power
+
+        # processed ECAS weight (section III-A)
+        mass_ok = math.isfinite(mass_ecas) and mass_ecas > 0
+        if standstill and not kneeling and not pedal and mass_ok:
+            self._mass = float(mass_ecas)
+            self._mass_registered = True
+        elif not self._mass_registered:
+            flags |= ECPFlag.MASS_UNREGISTERED
+            if self._mass is None:
+                if not mass_ok:
+                    raise InputError("OnlineECP: no usable mass yet (ECAS weight not finite and "
+                                     "no initial_mass_kg given)")
+                self._mass = float(mass_ecas)
+
+        if math.isfinite(speed) and speed >= 0.0:
+            self._speed = float(speed)
+        else:
+            flags |= ECPFlag.BAD_SPEED
+
+        offset = 0.0
+        if self.tracker is None or not (math.isfinite(x) and math.isfinite(y)):
+            flags |= ECPFlag.BAD_GPS
+        else:
+            m = self.tracker.match(x, y, self._speed, dt if dt > 0 else 1.0)
+            offset = m.offset_m
+            if self.tracker.off_route:
+                flags |= ECPFlag.OFF_ROUTE
+            else:
+                if self.tracker.jumped:
+                    flags |= ECPFlag.JUMPED
+                self._index, self._distance = m.index, m.distance_m
+
+        remaining = self.remaining_energy_j(self._index, self._speed, self._mass)
+        self.last = ECPEstimate(time_s, self._index, self._distance - float(self.route.distance_m[0]),
+                                offset, self._speed, self._mass, self._energy_j, remaining,
+                                self._energy_j + remaining, int(flags))
+        return self.last
+
+    # ------------------------------------------------------------------ outputs
+    def predicted_profile(self) -> VelocityProfile:
+        """The full predicted profile from the current matched point and speed."""
+        return predict_velocity(self.route, self._index, self._speed, self.params)
+
+    def remaining_energy_j(self, index: int, speed_mps: float, mass_kg: float) -> float:
+        """E_remaining (13) from point ``index`` at ``speed_mps`` with ``mass_kg`` [J].
+
+        Equal to ``remaining_energy_j(predict_velocity(...), mass_kg)`` (to rounding), but
+        evaluates only the points where the profile depends on the bus's state.
+        """
+        t = self.tables
+        n = t.d_m.size
+        if index >= n - 1:
+            return 0.0
+        suffix, roll_n = self._mass_terms(mass_kg)
+        stop = int(t.next_stop[index])
+        end = min(index + _WINDOW, stop)
+        v2 = speed_mps * speed_mps
+        while True:
+            env = envelope_after_sq(t, index, end)
+            # Once both the measured speed's cone and the state-free forward cone from I lie
+            # above the envelope after I, they stay above it (the envelope rises no faster
+            # than 2 a_acc): from there on the profile is the state-free one.
+            base = t.accel2_mps2 * (t.d_m[index + 1:end + 1] - t.d_m[index])
+            merged = (min(v2, float(t.forward_m2ps2[index])) + base) >= env
+            if merged.any():
+                j = index + 1 + int(np.argmax(merged))
+                break
+            if end == stop:  # unreachable: the envelope is 0 at a stop, so it merges there
+                j = stop
+                break
+            end = stop
+        u = np.maximum(np.minimum(v2 + base[:j - index], env[:j - index]), 0.0)
+        speeds = np.empty(j - index + 1)
+        speeds[0] = speed_mps
+        speeds[1:] = np.sqrt(u)
+        if speeds[0] + speeds[1] <= 0.0:  # standing right before a stop: triangle rule
+            grade = None if self._seg_grade is None else self._seg_grade[index:j]
+            head = float(np.sum(segment_energy_j(t.d_m[index:j + 1], speeds, mass_kg,
+                                                 self.params, grade)))
+            return head + float(suffix[j])
+        p = self.params
+        v0, v1 = speeds[:-1], speeds[1:]
+        vsum = v0 + v1
+        dd = t.seg_len_m[index:j]
+        dt = 2.0 * dd / vsum
+        vs = 0.5 * vsum
+        force = (p.effective_mass_factor * mass_kg) * ((v1 - v0) / dt) \
+            + p.aero_coef_kg_per_m * vs * vs + roll_n[index:j]
+        head = float(np.dot(force, dd) + np.dot(p.loss(vs, force), dt)) \
+            + p.aux_power_w * float(dt.sum())
+        return head + float(suffix[j])
+
+    def _mass_terms(self, mass_kg: float):
+        """Suffix sums of the state-free profile's segment energies, and the per-segment
+        rolling (plus grade) force, for one mass; cached because the mass only changes at
+        stops."""
+        hit = self._suffix_cache.get(mass_kg)
+        if hit is not None:
+            return hit
+        t = self.tables
+        e = segment_energy_j(t.d_m, self._free_speed, mass_kg, self.params, self._seg_grade)
+        suffix = np.concatenate([np.cumsum(e[::-1])[::-1], [0.0]])
+        g = self._seg_grade
+        if g is None:
+            roll = np.full(e.size, self.params.rolling_coef * mass_kg * GRAVITY_MPS2)
+        else:
+            roll = mass_kg * GRAVITY_MPS2 * (self.params.rolling_coef + g) / np.sqrt(1.0 + g * g)
+        hit = (suffix, roll)
+        self._suffix_cache[mass_kg] = hit
+        if len(self._suffix_cache) > 8:
+            self._suffix_cache.popitem(last=False)
+        return hit
+
+    @property
+    def energy_consumed_j(self) -> float:
+        return self._energy_j
