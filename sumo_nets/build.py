@@ -1,0 +1,456 @@
+"""Build a built-in network with its bus lines into a cache directory.
+
+One job: turn a network's line data (``sumo_nets/<name>/lines.toml``) and the
+SUMO net it names into three files SUMO reads (the net, an additional file of
+``<busStop>`` elements, a route file of the line routes) plus ``lines.json``,
+the resolved lines for :func:`sumo_nets.lines.load_lines`. The build is
+deterministic and cached by a hash of the input bytes and this code.
+
+The via edges of a line are expanded to a full edge list by a deterministic
+Dijkstra on travel time for vClass ``bus`` (ties broken by edge id) that
+penalises service roads and U-turns, so the lines stay on the named streets.
+"""
+
+from __future__ import annotations
+
+import heapq
+import json
+import math
+import os
+import shutil
+import tempfile
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+from xml.sax.saxutils import quoteattr
+
+from ecp.errors import InputError
+from sumo_nets.cache import content_hash, entry_dir
+from sumo_nets.lines import BusLine, BusStop, load_lines
+
+__all__ = [
+    "BuiltNetwork",
+    "NETWORKS",
+    "build_network",
+    "known_networks",
+    "network_spec",
+    "route_via",
+]
+
+_PKG_DIR = Path(__file__).resolve().parent
+#: Built-in networks: name -> line data file.
+NETWORKS: Mapping[str, Path] = {"adlershof": _PKG_DIR / "adlershof" / "lines.toml"}
+
+# Bump when the output format or routing changes (the source bytes of this
+# module are hashed too; the constant documents intent).
+_CODE_VERSION = "1"
+
+#: Travel-time multipliers by OSM road type: keep lines off service roads.
+_TYPE_PENALTY = {
+    "highway.service": 4.0,
+    "highway.living_street": 4.0,
+    "highway.track": 10.0,
+    "highway.unclassified": 1.5,
+    "highway.residential": 1.3,
+}
+#: Extra cost of a turnaround connection, s: U-turns only where nothing else goes.
+_UTURN_PENALTY_S = 600.0
+_VCLASS = "bus"
+
+
+@dataclass(frozen=True)
+class StopSpec:
+    """A bus stop as written in the line data (lengths in m)."""
+
+    stop_id: str
+    name: str
+    edge_id: str
+    end_pos_m: float
+    length_m: float
+
+
+@dataclass(frozen=True)
+class LineSpec:
+    """A bus line as written in the line data."""
+
+    line_id: str
+    name: str
+    description: str
+    via_edges: tuple[str, ...]
+    stop_ids: tuple[str, ...]
+    terminal_stop_id: str
+    charger_stop_id: str
+    dwell_s: float
+
+
+@dataclass(frozen=True)
+class NetworkSpec:
+    """Parsed line data of one built-in network."""
+
+    name: str
+    description: str
+    net_path: Path
+    stops: tuple[StopSpec, ...]
+    lines: tuple[LineSpec, ...]
+    source_file: Path
+
+
+@dataclass(frozen=True)
+class BuiltNetwork:
+    """A built network in its cache directory.
+
+    Attributes
+    ----------
+    name : str
+        Network name (``"adlershof"``).
+    directory : Path
+        Cache entry holding all files below.
+    net_file, stops_file, routes_file, lines_file : Path
+        SUMO net, ``<busStop>`` additional file, ``<route>`` file, resolved lines (JSON).
+    lines : tuple of BusLine
+        The lines, in data-file order.
+    proj_parameter : str
+        PROJ string of the net's projection (SUMO ``projParameter``).
+    net_offset_m : tuple of float
+        SUMO ``netOffset`` (x, y), m: net x/y = projected x/y + offset.
+    conv_boundary_m : tuple of float
+        Net extent (xmin, ymin, xmax, ymax) in net coordinates, m.
+    orig_boundary_deg : tuple of float
+        Net extent (lon_min, lat_min, lon_max, lat_max), degrees.
+    from_cache : bool
+        True when this call reused an existing entry.
+    """
+
+    name: str
+    directory: Path
+    net_file: Path
+    stops_file: Path
+    routes_file: Path
+    lines_file: Path
+    lines: tuple[BusLine, ...]
+    proj_parameter: str
+    net_offset_m: tuple[float, float]
+    conv_boundary_m: tuple[float, float, float, float]
+    orig_boundary_deg: tuple[float, float, float, float]
+    from_cache: bool = False
+
+    def line(self, line_id: str) -> BusLine:
+        """The line ``line_id``; InputError naming the known ids otherwise."""
+        for ln in self.lines:
+            if ln.line_id == line_id:
+                return ln
+        known = ", ".join(ln.line_id for ln in self.lines)
+        raise InputError(f"network {self.name!r}: unknown line {line_id!r} (known: {known})")
+
+
+def known_networks() -> tuple[str, ...]:
+    """Names of the built-in networks, sorted."""
+    return tuple(sorted(NETWORKS))
+
+
+def _sumo_home() -> Path:
+    import sumo  # the eclipse-sumo wheel; imported late so the module imports without it
+
+    return Path(sumo.SUMO_HOME)
+
+
+# ---------------------------------------------------------------- TOML parsing
+def _take(table: Mapping[str, Any], where: str, required: dict[str, type], optional: dict[str, type]) -> dict:
+    unknown = sorted(set(table) - set(required) - set(optional))
+    if unknown:
+        raise InputError(f"{where}: unknown key {unknown[0]!r}")
+    out = {}
+    for key, typ in {**required, **optional}.items():
+        if key not in table:
+            if key in required:
+                raise InputError(f"{where}: missing key {key!r}")
+            continue
+        val = table[key]
+        if typ is float and isinstance(val, int) and not isinstance(val, bool):
+            val = float(val)
+        if not isinstance(val, typ):
+            raise InputError(f"{where}: key {key!r} must be {typ.__name__}, got {type(val).__name__}")
+        if typ is float and not math.isfinite(val):
+            raise InputError(f"{where}: key {key!r} must be finite, got {val}")
+        out[key] = val
+    return out
+
+
+def network_spec(name: str) -> NetworkSpec:
+    """Parse the line data of the built-in network ``name``.
+
+    Raises
+    ------
+    InputError
+        Unknown name (the message lists the known names) or malformed data.
+    """
+    if name not in NETWORKS:
+        raise InputError(f"unknown network {name!r} (known: {', '.join(known_networks())})")
+    path = NETWORKS[name]
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise InputError(f"{path}: cannot read line data: {exc}") from None
+    top = _take(doc, str(path), {"network": dict, "stop": list, "line": list}, {})
+    net = _take(top["network"], f"{path} [network]", {"name": str, "description": str, "sumo_net": str}, {})
+    if net["name"] != name:
+        raise InputError(f"{path} [network]: name {net['name']!r} does not match {name!r}")
+    net_path = _sumo_home() / net["sumo_net"]
+    if not net_path.is_file():
+        raise InputError(f"{path} [network]: sumo_net {net['sumo_net']!r} not found under SUMO_HOME ({net_path})")
+    stops = []
+    for i, raw in enumerate(top["stop"]):
+        s = _take(raw, f"{path} [[stop]] #{i}", {"id": str, "name": str, "edge": str, "end_pos_m": float},
+                  {"length_m": float})
+        length = s.get("length_m", 20.0)
+        if length <= 0 or s["end_pos_m"] < length:
+            raise InputError(f"{path} stop {s['id']!r}: need 0 < length_m <= end_pos_m, got {length}, {s['end_pos_m']}")
+        stops.append(StopSpec(s["id"], s["name"], s["edge"], s["end_pos_m"], length))
+    ids = [s.stop_id for s in stops]
+    if len(set(ids)) != len(ids):
+        raise InputError(f"{path}: duplicate stop id")
+    lines = []
+    for i, raw in enumerate(top["line"]):
+        w = f"{path} [[line]] #{i}"
+        ln = _take(raw, w, {"id": str, "name": str, "description": str, "via_edges": list, "stops": list,
+                            "terminal_stop": str, "charger_stop": str}, {"dwell_s": float})
+        for key in ("via_edges", "stops"):
+            if len(ln[key]) < 2 or not all(isinstance(v, str) for v in ln[key]):
+                raise InputError(f"{w}: {key} must list at least two strings")
+        for sid in [*ln["stops"], ln["terminal_stop"], ln["charger_stop"]]:
+            if sid not in ids:
+                raise InputError(f"{w} ({ln['id']}): unknown stop {sid!r}")
+        if ln["stops"][0] != ln["terminal_stop"] or ln["stops"][-1] != ln["terminal_stop"]:
+            raise InputError(f"{w} ({ln['id']}): a round trip must start and end at terminal_stop")
+        dwell = ln.get("dwell_s", 7.0)
+        if dwell < 0:
+            raise InputError(f"{w} ({ln['id']}): dwell_s must be >= 0, got {dwell}")
+        lines.append(LineSpec(ln["id"], ln["name"], ln["description"], tuple(ln["via_edges"]),
+                              tuple(ln["stops"]), ln["terminal_stop"], ln["charger_stop"], dwell))
+    if len({ln.line_id for ln in lines}) != len(lines):
+        raise InputError(f"{path}: duplicate line id")
+    return NetworkSpec(name, net["description"], net_path, tuple(stops), tuple(lines), path)
+
+
+# --------------------------------------------------------------------- routing
+def _edge_cost_s(edge) -> float:
+    return edge.getLength() / edge.getSpeed() * _TYPE_PENALTY.get(edge.getType(), 1.0)
+
+
+def _bus_path(net, from_id: str, to_id: str) -> list[str]:
+    """Least-cost bus path from the end of ``from_id`` to ``to_id`` (may be equal: a loop)."""
+    dist = {from_id: 0.0}
+    prev: dict[str, str] = {}
+    best_s, best_pred = math.inf, None
+    heap = [(0.0, from_id)]
+    while heap:
+        d, eid = heapq.heappop(heap)
+        if d >= best_s:
+            break
+        if d > dist[eid]:
+            continue
+        edge = net.getEdge(eid)
+        for nxt, conns in sorted(edge.getAllowedOutgoing(_VCLASS).items(), key=lambda kv: kv[0].getID()):
+            if not nxt.allows(_VCLASS) or nxt.getFunction() != "":
+                continue
+            cost = _edge_cost_s(nxt)
+            if all(c.getDirection() in ("t", "T") for c in conns):
+                cost += _UTURN_PENALTY_S
+            nid, nd = nxt.getID(), d + cost
+            if nid == to_id:  # the target is never expanded, so from_id == to_id gives a loop
+                if nd < best_s - 1e-9:
+                    best_s, best_pred = nd, eid
+            elif nd < dist.get(nid, math.inf) - 1e-9:
+                dist[nid] = nd
+                prev[nid] = eid
+                heapq.heappush(heap, (nd, nid))
+    if best_pred is None:
+        raise InputError(f"no bus path from edge {from_id!r} to edge {to_id!r}")
+    path = [to_id, best_pred]
+    while path[-1] != from_id:
+        path.append(prev[path[-1]])
+    return path[::-1]
+
+
+def route_via(net, via_edges) -> tuple[str, ...]:
+    """Expand via edges to a connected bus route (deterministic).
+
+    Parameters
+    ----------
+    net : sumolib.net.Net
+        The network.
+    via_edges : sequence of str
+        Edges the route passes in order; consecutive ones are joined by the
+        least-cost bus path.
+
+    Returns
+    -------
+    tuple of str
+        Edge ids, starting with ``via_edges[0]`` and ending with ``via_edges[-1]``.
+    """
+    for eid in via_edges:
+        if not net.hasEdge(eid):
+            raise InputError(f"via edge {eid!r} is not in the net")
+        if not net.getEdge(eid).allows(_VCLASS):
+            raise InputError(f"via edge {eid!r} does not allow buses")
+    out = [via_edges[0]]
+    for a, b in zip(via_edges, via_edges[1:]):
+        out.extend(_bus_path(net, a, b)[1:])
+    return tuple(out)
+
+
+def _bus_lane(edge):
+    """Rightmost lane of ``edge`` that allows buses (SUMO lane 0 is rightmost)."""
+    for lane in edge.getLanes():
+        if lane.allows(_VCLASS):
+            return lane
+    raise InputError(f"edge {edge.getID()!r} has no lane allowing buses")
+
+
+def _resolve_line(net, spec: NetworkSpec, ln: LineSpec) -> BusLine:
+    edges = route_via(net, ln.via_edges)
+    by_id = {s.stop_id: s for s in spec.stops}
+    stops = []
+    idx, last_pos = 0, -math.inf
+    for sid in ln.stop_ids:
+        s = by_id[sid]
+        j = idx
+        while j < len(edges) and not (edges[j] == s.edge_id and (j > idx or s.end_pos_m > last_pos)):
+            j += 1
+        if j == len(edges):
+            raise InputError(f"line {ln.line_id}: stop {sid!r} (edge {s.edge_id!r}) is not on the route after the previous stop")
+        edge = net.getEdge(s.edge_id)
+        if s.end_pos_m > edge.getLength():
+            raise InputError(f"stop {sid!r}: end_pos_m {s.end_pos_m} beyond edge length {edge.getLength():.2f}")
+        lane = _bus_lane(edge)
+        stops.append(BusStop(sid, s.name, s.edge_id, lane.getID(), round(s.end_pos_m - s.length_m, 2),
+                             round(s.end_pos_m, 2), j))
+        idx, last_pos = j, s.end_pos_m
+    return BusLine(ln.line_id, ln.name, ln.description, edges, tuple(stops), ln.terminal_stop_id,
+                   ln.charger_stop_id, ln.dwell_s)
+
+
+# --------------------------------------------------------------------- writing
+def _stops_xml(spec: NetworkSpec, lines: tuple[BusLine, ...], net) -> str:
+    serving: dict[str, list[str]] = {}
+    for ln in lines:
+        for s in ln.stops:
+            serving.setdefault(s.stop_id, [])
+            if ln.line_id not in serving[s.stop_id]:
+                serving[s.stop_id].append(ln.line_id)
+    rows = ['<?xml version="1.0" encoding="UTF-8"?>', f"<!-- bus stops of the built-in network {spec.name!r} -->",
+            "<additional>"]
+    for s in spec.stops:
+        if s.stop_id not in serving:
+            continue  # sumo rejects lines=""; an unserved stop is simply not written
+        lane = _bus_lane(net.getEdge(s.edge_id))
+        rows.append(f'    <busStop id={quoteattr(s.stop_id)} lane={quoteattr(lane.getID())} '
+                    f'startPos="{s.end_pos_m - s.length_m:.2f}" endPos="{s.end_pos_m:.2f}" '
+                    f'name={quoteattr(s.name)} lines={quoteattr(" ".join(serving[s.stop_id]))}/>')
+    rows.append("</additional>")
+    return "\n".join(rows) + "\n"
+
+
+def _routes_xml(spec: NetworkSpec, lines: tuple[BusLine, ...]) -> str:
+    rows = ['<?xml version="1.0" encoding="UTF-8"?>',
+            f"<!-- one round trip per line of {spec.name!r}; a bus departs at departPos = the terminal's endPos -->",
+            "<routes>",
+            '    <vType id="bus" vClass="bus" length="12.00" guiShape="bus"/>']
+    for ln in lines:
+        rows.append(f'    <route id={quoteattr("line_" + ln.line_id)} edges={quoteattr(" ".join(ln.edges))}>')
+        for s in ln.stops[1:]:  # the first stop is where the bus departs
+            park = ' parking="true"' if s is ln.stops[-1] else ""
+            rows.append(f'        <stop busStop={quoteattr(s.stop_id)} duration="{ln.dwell_s:g}"{park}/>')
+        rows.append("    </route>")
+    rows.append("</routes>")
+    return "\n".join(rows) + "\n"
+
+
+def _location(net) -> dict:
+    # sumolib keeps the <location> attributes only in this private dict
+    loc = net._location
+    return {
+        "proj_parameter": loc["projParameter"],
+        "net_offset_m": [float(v) for v in loc["netOffset"].split(",")],
+        "conv_boundary_m": [float(v) for v in loc["convBoundary"].split(",")],
+        "orig_boundary_deg": [float(v) for v in loc["origBoundary"].split(",")],
+    }
+
+
+def _inputs_digest(spec: NetworkSpec) -> str:
+    code = [Path(__file__).read_bytes(), (_PKG_DIR / "lines.py").read_bytes(), _CODE_VERSION.encode()]
+    return content_hash([spec.name.encode(), spec.source_file.read_bytes(), spec.net_path.read_bytes(), *code])
+
+
+def _from_dir(name: str, directory: Path, from_cache: bool) -> BuiltNetwork:
+    manifest = json.loads((directory / "manifest.json").read_text(encoding="utf-8"))
+    loc = manifest["location"]
+    stub = BuiltNetwork(name, directory, directory / manifest["net_file"], directory / manifest["stops_file"],
+                        directory / manifest["routes_file"], directory / manifest["lines_file"], (),
+                        loc["proj_parameter"], tuple(loc["net_offset_m"]), tuple(loc["conv_boundary_m"]),
+                        tuple(loc["orig_boundary_deg"]), from_cache)
+    return BuiltNetwork(**{**stub.__dict__, "lines": load_lines(stub)})
+
+
+def build_network(name: str, cache_dir: str | os.PathLike | None = None) -> BuiltNetwork:
+    """Build (or reuse) the built-in network ``name`` with its bus lines.
+
+    Parameters
+    ----------
+    name : str
+        A name from :func:`known_networks` (``"adlershof"``).
+    cache_dir : path-like, optional
+        Cache root; default ``$EBUS_CACHE`` or ``~/.cache/ebus-testbed``.
+        The entry is ``<root>/nets/<name>/<hash of inputs and code>/``.
+
+    Returns
+    -------
+    BuiltNetwork
+        Paths of the net, stops and routes files, the lines and the projection.
+
+    Raises
+    ------
+    InputError
+        Unknown name (message lists the known names), malformed line data,
+        or a line that buses cannot drive.
+    """
+    spec = network_spec(name)
+    digest = _inputs_digest(spec)
+    directory = entry_dir(name, digest, cache_dir)
+    if (directory / "manifest.json").is_file():
+        return _from_dir(name, directory, from_cache=True)
+
+    import sumolib  # offline net reading only
+
+    net = sumolib.net.readNet(str(spec.net_path), withInternal=True)
+    lines = tuple(_resolve_line(net, spec, ln) for ln in spec.lines)
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=directory.parent))
+    try:
+        shutil.copyfile(spec.net_path, tmp / "net.net.xml")
+        (tmp / "stops.add.xml").write_text(_stops_xml(spec, lines, net), encoding="utf-8")
+        (tmp / "lines.rou.xml").write_text(_routes_xml(spec, lines), encoding="utf-8")
+        (tmp / "lines.json").write_text(json.dumps([ln.to_json() for ln in lines], indent=1, sort_keys=True) + "\n",
+                                        encoding="utf-8")
+        manifest = {
+            "name": name,
+            "description": spec.description,
+            "inputs_sha256": digest,
+            "source_net": str(spec.net_path.relative_to(_sumo_home())),
+            "net_file": "net.net.xml",
+            "stops_file": "stops.add.xml",
+            "routes_file": "lines.rou.xml",
+            "lines_file": "lines.json",
+            "location": _location(net),
+        }
+        (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+        try:
+            os.replace(tmp, directory)
+        except OSError:
+            if not (directory / "manifest.json").is_file():  # lost a race only if the winner finished
+                raise
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return _from_dir(name, directory, from_cache=False)

@@ -1,0 +1,51 @@
+"""Content-addressed cache directories for built networks.
+
+One job: decide where a build lives. The directory name is a hash of the
+input bytes plus the code version, so changing the net, the line data or the
+build code gives a fresh directory and an unchanged input reuses the old one.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+from typing import Iterable
+
+__all__ = ["cache_root", "content_hash", "entry_dir"]
+
+
+def cache_root(cache_dir: str | os.PathLike | None = None) -> Path:
+    """Root of the network cache.
+
+    Parameters
+    ----------
+    cache_dir : path-like, optional
+        Explicit root. Default: ``$EBUS_CACHE`` if set, else
+        ``~/.cache/ebus-testbed``.
+
+    Returns
+    -------
+    Path
+        The root; entries live in ``<root>/nets/<name>/<hash>/``.
+    """
+    if cache_dir is not None:
+        return Path(cache_dir).expanduser()
+    env = os.environ.get("EBUS_CACHE")
+    if env:
+        return Path(env).expanduser()
+    return Path.home() / ".cache" / "ebus-testbed"
+
+
+def content_hash(parts: Iterable[bytes]) -> str:
+    """SHA-256 over length-prefixed parts (prefix avoids ambiguous joins)."""
+    h = hashlib.sha256()
+    for part in parts:
+        h.update(len(part).to_bytes(8, "little"))
+        h.update(part)
+    return h.hexdigest()
+
+
+def entry_dir(name: str, digest: str, cache_dir: str | os.PathLike | None = None) -> Path:
+    """Cache directory of one build: ``<root>/nets/<name>/<digest[:16]>``."""
+    return cache_root(cache_dir) / "nets" / name / digest[:16]
