@@ -121,12 +121,13 @@ def simulate_block(instance: Instance, ta: TripArrays, trips: list[int], charge_
     b = instance.fleet.battery
     cap = b.capacity_j
     lb = start_energy_lower_bound(instance, ta)
+    tol = 1e-6 * cap  # solver feasibility tolerance, about 1 kJ for a 288 kWh pack
     problems: list[str] = []
     e = b.initial_soc * cap - ta.pullout_energy_j[trips[0]]
     starts = []
     for k, i in enumerate(trips):
         starts.append(e)
-        if e < lb[i] - 1e-6:
+        if e < lb[i] - tol:
             problems.append(f"trip index {i} starts with {e / cap:.3f} soc below its bound {lb[i] / cap:.3f}")
         e_end = e - ta.energy_j[i]
         if k + 1 == len(trips):
@@ -144,7 +145,7 @@ def simulate_block(instance: Instance, ta: TripArrays, trips: list[int], charge_
             problems.append(f"connection {i}->{j} charges {dur:.0f} s in a {window:.0f} s window")
         if dur > 0:
             mid = e_end - c["pre_charge_energy_j"][0]
-            if mid < b.soc_min * cap - 1e-6:
+            if mid < b.soc_min * cap - tol:
                 problems.append(f"connection {i}->{j} reaches the charger below soc_min")
             added = min(c["charge_rate_w"][0] * dur, max(c["charge_cap_j"][0] - mid, 0.0))
             if charge_s is None and added <= c["via_energy_j"][0] - c["dh_energy_j"][0]:

@@ -59,12 +59,15 @@ def solve_milp(instance: Instance, config: StaticPlanConfig = StaticPlanConfig()
     """Solve the MILP of the module docstring; None when HiGHS finds no solution within the limit."""
     t0 = time.perf_counter()
     b = instance.fleet.battery
-    C = b.capacity_j
+    # HiGHS is numerically fragile with joule-sized big-M rows, so the model is built in kWh.
+    u = J_PER_KWH
+    C = b.capacity_j / u
     M = 2.0 * C
-    energy = planning_energy(instance, config.safety_margin)
-    ta = TripArrays.build(instance, energy)
+    energy_j = planning_energy(instance, config.safety_margin)
+    ta = TripArrays.build(instance, energy_j)
+    energy = energy_j / u
     n = len(energy)
-    lb = start_energy_lower_bound(instance, ta)
+    lb = start_energy_lower_bound(instance, ta) / u
     bad = np.nonzero(lb > b.soc_max * C + 1e-6)[0]
     if len(bad):
         tid = instance.timetable.trips[bad[0]].trip_id
@@ -76,7 +79,9 @@ def solve_milp(instance: Instance, config: StaticPlanConfig = StaticPlanConfig()
     ox, oy, oq, os_, oe = 0, A, A + Ac, A + 2 * Ac, A + 2 * Ac + n
     nv = oe + n
     src, dst = arcs["src"], arcs["dst"]
-    d0, dc, d1 = arcs["dh_energy_j"], arcs["via_energy_j"], arcs["pre_charge_energy_j"]
+    d0, dc, d1 = arcs["dh_energy_j"] / u, arcs["via_energy_j"] / u, arcs["pre_charge_energy_j"] / u
+    rate = arcs["charge_rate_w"] / u  # kWh per s
+    cap_e = arcs["charge_cap_j"] / u
     window = arcs["charge_end_s"] - arcs["charge_start_s"]
     rows = _Rows()
     for j in range(n):
@@ -96,16 +101,16 @@ def solve_milp(instance: Instance, config: StaticPlanConfig = StaticPlanConfig()
             extra_c, extra_v = [], []
         rows.add(cols + extra_c, [1.0, -1.0, d0[a] + M] + extra_v, -np.inf, M - energy[i])
         rows.add(cols + extra_c, [-1.0, 1.0, M - d0[a]] + [-v for v in extra_v], -np.inf, M + energy[i])
-    pull = b.initial_soc * C - ta.pullout_energy_j
+    pull = b.initial_soc * C - ta.pullout_energy_j / u
     for i in range(n):
         rows.add([oe + i, os_ + i], [1.0, M], -np.inf, M + pull[i])
         rows.add([oe + i, os_ + i], [-1.0, M], -np.inf, M - pull[i])
     for k, a in enumerate(ch_idx):
         i = int(src[a])
-        rows.add([oe + i, oy + k, oq + k], [1.0, M - d1[a], 1.0], -np.inf, arcs["charge_cap_j"][a] + M + energy[i])
+        rows.add([oe + i, oy + k, oq + k], [1.0, M - d1[a], 1.0], -np.inf, cap_e[a] + M + energy[i])
         if d1[a] > 0:
             rows.add([oe + i, oy + k], [-1.0, d1[a]], -np.inf, -energy[i] - b.soc_min * C)
-        rows.add([oq + k, oy + k], [1.0, -arcs["charge_rate_w"][a] * window[a]], -np.inf, 0.0)
+        rows.add([oq + k, oy + k], [1.0, -rate[a] * window[a]], -np.inf, 0.0)
         rows.add([oy + k, ox + a], [1.0, -1.0], -np.inf, 0.0)
     for c_k, charger in enumerate(instance.chargers):
         mine = np.nonzero(arcs["charger"][ch_idx] == c_k)[0]
@@ -116,17 +121,17 @@ def solve_milp(instance: Instance, config: StaticPlanConfig = StaticPlanConfig()
                 rows.add([oy + k for k in cover], [1.0] * len(cover), -np.inf, float(charger.points))
     cost = np.zeros(nv)
     dep = ta.departure_s
-    p_day = instance.tariff.mean_price_eur_per_kwh(float(dep.min()), float(ta.arrival_s.max())) / J_PER_KWH
+    p_day = instance.tariff.mean_price_eur_per_kwh(float(dep.min()), float(ta.arrival_s.max()))
     cost[ox:ox + A] = p_day * d0
     for k, a in enumerate(ch_idx):
         eta = instance.chargers[arcs["charger"][a]].efficiency
-        p = instance.tariff.mean_price_eur_per_kwh(arcs["charge_start_s"][a], arcs["charge_end_s"][a]) / J_PER_KWH
+        p = instance.tariff.mean_price_eur_per_kwh(arcs["charge_start_s"][a], arcs["charge_end_s"][a])
         cost[oq + k] = p / eta
         cost[oy + k] = p_day * (dc[a] - d0[a])
-    cost[os_:os_ + n] = config.fleet_weight_eur + p_day * ta.pullout_energy_j
+    cost[os_:os_ + n] = config.fleet_weight_eur + p_day * ta.pullout_energy_j / u
     lo = np.zeros(nv)
     hi = np.ones(nv)
-    hi[oq:oq + Ac] = arcs["charge_rate_w"][ch_idx] * window[ch_idx]
+    hi[oq:oq + Ac] = rate[ch_idx] * window[ch_idx]
     lo[oe:oe + n] = lb
     hi[oe:oe + n] = b.soc_max * C
     integrality = np.zeros(nv)
@@ -148,11 +153,11 @@ def solve_milp(instance: Instance, config: StaticPlanConfig = StaticPlanConfig()
         while seq[-1] in succ:
             seq.append(succ[seq[-1]])
         bid = len(blocks)
-        blocks.append(Block(bid, tuple(trips[k].trip_id for k in seq), tuple(float(x[oe + k]) for k in seq)))
-        for u, v in zip(seq, seq[1:]):
-            a = used[(u, v)]
-            if a in pos_c and x[oy + pos_c[a]] > 0.5 and x[oq + pos_c[a]] > 1.0:
-                q = float(x[oq + pos_c[a]])
+        blocks.append(Block(bid, tuple(trips[k].trip_id for k in seq), tuple(float(x[oe + k]) * u for k in seq)))
+        for i_prev, v in zip(seq, seq[1:]):
+            a = used[(i_prev, v)]
+            if a in pos_c and x[oy + pos_c[a]] > 0.5 and x[oq + pos_c[a]] > 1e-6:
+                q = float(x[oq + pos_c[a]]) * u
                 start = float(arcs["charge_start_s"][a])
                 slots.append(ChargingSlot(bid, instance.chargers[arcs["charger"][a]].charger_id, trips[v].trip_id,
                                           start, start + q / float(arcs["charge_rate_w"][a]), q))
