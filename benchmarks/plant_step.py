@@ -1,0 +1,97 @@
+"""Speed of Plant.step (all buses vectorised) against a per-bus Python loop, same run.
+
+Prints JSON: median microseconds per step for 20 and 100 buses of
+* ``vectorised``: one ``Plant.step`` for the whole fleet;
+* ``per_bus_loop``: the same work as one single-bus ``Plant.step`` per bus in a Python loop;
+* ``reference_loop``: the physics-only scalar loop ``scenarios.plant.reference.reference_step``;
+and the ratios loop / vectorised. GPS conversion through pyproj (UTM 33N -> WGS84), as a net
+projection would be.
+
+Run: ``python benchmarks/plant_step.py [--steps 400]``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from pyproj import Transformer
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from scenarios.plant import Plant, SumoState, draw_fleet  # noqa: E402
+from scenarios.plant.reference import reference_step  # noqa: E402
+
+_TO_LONLAT = Transformer.from_crs("EPSG:32633", "EPSG:4326", always_xy=True)
+
+
+def xy_to_lonlat(x, y):
+    return _TO_LONLAT.transform(x + 400_000.0, y + 5_800_000.0)
+
+
+def states(n, steps, seed=0):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(steps):
+        v = rng.uniform(0, 15, n)
+        v[rng.random(n) < 0.2] = 0.0
+        stop = v == 0
+        out.append(SumoState(v, rng.uniform(-1.5, 1.0, n), rng.uniform(-2, 2, n),
+                             rng.uniform(0, 5000, n), rng.uniform(0, 5000, n), stop, stop))
+    return out
+
+
+def split(state: SumoState, k: int) -> SumoState:
+    return SumoState(*(getattr(state, f)[k:k + 1] for f in state.__dataclass_fields__))
+
+
+def median_us(fn, items, means: dict | None = None, key: str = "") -> float:
+    times = []
+    for item in items:
+        t0 = time.perf_counter()
+        fn(item)
+        times.append(time.perf_counter() - t0)
+    if means is not None:
+        means[key] = round(float(np.mean(times) * 1e6), 1)
+    return float(np.median(times) * 1e6)
+
+
+def bench(n: int, steps: int) -> dict:
+    buses = draw_fleet(n, 1)
+    sts = states(n, steps)
+    plant = Plant(buses, xy_to_lonlat, initial_passengers=30)
+    # The mean includes the per-bus noise-block refills (one Python loop every 256 steps).
+    means: dict = {}
+    vec = median_us(lambda s: plant.step(1.0, s), sts, means, "vectorised_mean_us")
+
+    singles = [Plant([b], xy_to_lonlat, initial_passengers=30) for b in buses]
+    per_bus_states = [[split(s, k) for k in range(n)] for s in sts]  # split outside the timing
+
+    def loop(parts):
+        for p, s in zip(singles, parts):
+            p.step(1.0, s)
+    per_bus = median_us(loop, per_bus_states)
+
+    soc, mass = plant.soc, plant.mass_kg
+    ref = median_us(lambda s: reference_step(buses, soc, mass, s.speed_mps, s.accel_mps2,
+                                             s.slope_deg, 1.0), sts)
+    return {"n_buses": n, "steps": steps, "vectorised_us": round(vec, 1),
+            "per_bus_loop_us": round(per_bus, 1), "reference_loop_us": round(ref, 1),
+            "per_bus_loop_ratio": round(per_bus / vec, 2),
+            "reference_loop_ratio": round(ref / vec, 2),
+            "vectorised_us_per_bus": round(vec / n, 2), **means}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=400)
+    args = ap.parse_args()
+    print(json.dumps({"benchmark": "plant_step", "results": [bench(n, args.steps) for n in (20, 100)]},
+                     indent=2))
+
+
+if __name__ == "__main__":
+    main()
