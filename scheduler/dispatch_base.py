@@ -1,0 +1,182 @@
+"""Shared execution layer of the dispatchers: turn per-bus trip queues into protocol commands.
+
+Each bus has a queue of trip ids and optional planned charging stops (``charge_before``) and
+stand-alone charging requests. At every control step, for every bus that stands still (lowest SOC
+first, so scarce plugs go to the emptiest buses):
+
+1. a charging request is served first (deadhead to the charger, charge to its target);
+2. a planned charging stop before the next trip is made if there is still time to reach the
+   charger, charge ``min_charge_s`` and reach the trip origin;
+3. the bus leaves for the trip origin when ``now >= departure - deadhead_time - step`` and starts
+   the trip at ``now >= departure`` (a late bus starts as soon as it arrives: delays propagate);
+4. a trip more than ``max_delay_s`` late when its bus is ready is cancelled;
+5. subclasses veto a departure in ``_before_start`` (static: reserve check; dynamic: prediction check).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+from scheduler.protocol import (BusObservation, BusState, CallSpare, CancelTrip, Command, Deadhead, Decision,
+                                DispatchLog, StartCharging, StartTrip, StopCharging)
+from scheduler.model import Instance, Trip
+
+
+class BaseDispatcher:
+    mode = "base"
+
+    def __init__(self, instance: Instance, min_charge_s: float = 300.0, max_delay_s: float = 1800.0,
+                 opportunistic: bool = False) -> None:
+        self.instance = instance
+        self.min_charge_s = min_charge_s
+        self.max_delay_s = max_delay_s
+        self.opportunistic = opportunistic
+        self.obs: dict[str, BusObservation] = {}
+        self.now_s = -math.inf
+        self.step_s = 0.0
+        ids = instance.fleet.all_ids
+        self.queue: dict[str, list[str]] = {b: [] for b in ids}
+        self.charge_before: dict[tuple[str, str], str] = {}
+        self.charge_done: set[tuple[str, str]] = set()
+        self.charge_request: dict[str, tuple[str, float]] = {}
+        self.status: dict[str, str] = {t.trip_id: "pending" for t in instance.timetable.trips}
+        self.spares = set(instance.fleet.spare_ids)
+        self.activated: set[str] = set()
+        self.decisions: list[Decision] = []
+        self.latency_s: list[float] = []
+        self._plugs_used: dict[str, int] = {}
+
+    # -- protocol --------------------------------------------------------------------------
+    def observe(self, now_s: float, observations: Sequence[BusObservation]) -> None:
+        if now_s > self.now_s and math.isfinite(self.now_s):
+            self.step_s = now_s - self.now_s
+        self.now_s = now_s
+        for o in observations:
+            self.obs[o.bus_id] = o
+            if o.trip_id is not None and self.status.get(o.trip_id) == "pending":
+                self.status[o.trip_id] = "started"
+
+    def control(self, now_s: float) -> list[Command]:
+        self._prepare(now_s)
+        self._plugs_used = {}
+        for o in self.obs.values():
+            if o.state == BusState.CHARGING and o.charger_id:
+                self._plugs_used[o.charger_id] = self._plugs_used.get(o.charger_id, 0) + 1
+        cmds: list[Command] = list(self._extra_commands(now_s))
+        for bus in sorted(self.obs, key=lambda b: (self.obs[b].soc, b)):
+            cmds += self._drive(bus, now_s)
+        for c in cmds:
+            self.decisions.append(Decision(now_s, c))
+            if isinstance(c, CancelTrip):
+                self.status[c.trip_id] = "cancelled"
+            elif isinstance(c, StartTrip):
+                self.status[c.trip_id] = "started"
+            elif isinstance(c, CallSpare):
+                self.activated.add(c.bus_id)
+        return cmds
+
+    def record(self) -> DispatchLog:
+        return DispatchLog(self.mode, tuple(self.decisions), tuple(self.latency_s))
+
+    # -- hooks -----------------------------------------------------------------------------
+    def _prepare(self, now_s: float) -> None:
+        pass
+
+    def _extra_commands(self, now_s: float) -> list[Command]:
+        return []
+
+    def _before_start(self, bus: str, trip: Trip, o: BusObservation, now_s: float) -> list[Command] | None:
+        return None
+
+    # -- helpers ---------------------------------------------------------------------------
+    def dh_time(self, a: str, b: str) -> float:
+        dh = self.instance.deadheads
+        return float(dh.time_s[dh.idx(a), dh.idx(b)])
+
+    def nearest_charger(self, location: str) -> str | None:
+        best = None
+        for c in self.instance.chargers:
+            t = self.dh_time(location, c.location)
+            if best is None or t < best[0]:
+                best = (t, c.charger_id)
+        return None if best is None else best[1]
+
+    def next_trip(self, bus: str) -> Trip | None:
+        q = self.queue[bus]
+        while q and self.status[q[0]] != "pending":
+            q.pop(0)
+        return self.instance.timetable.trip(q[0]) if q else None
+
+    def _move(self, bus: str, to: str) -> Command:
+        if bus in self.spares and bus not in self.activated:
+            return CallSpare(bus, to)
+        return Deadhead(bus, to)
+
+    def _plug_free(self, charger_id: str) -> bool:
+        c = self.instance.charger(charger_id)
+        return self._plugs_used.get(charger_id, 0) < c.points
+
+    def _start_charging(self, bus: str, o: BusObservation, charger_id: str, target: float) -> list[Command]:
+        if o.state == BusState.CHARGING or o.soc >= target - 1e-3 or not self._plug_free(charger_id):
+            return []
+        self._plugs_used[charger_id] = self._plugs_used.get(charger_id, 0) + 1
+        return [StartCharging(bus, charger_id, float(target))]
+
+    def _stop(self, o: BusObservation) -> list[Command]:
+        return [StopCharging(o.bus_id)] if o.state == BusState.CHARGING else []
+
+    def _drive(self, bus: str, now: float) -> list[Command]:
+        o = self.obs[bus]
+        if o.state not in (BusState.IDLE, BusState.CHARGING):
+            return []
+        loc = o.location
+        smax = self.instance.fleet.battery.soc_max
+        req = self.charge_request.get(bus)
+        if req is not None:
+            cid, target = req
+            cloc = self.instance.charger(cid).location
+            if o.soc >= target - 1e-3:
+                del self.charge_request[bus]
+            elif loc != cloc:
+                return self._stop(o) + [self._move(bus, cloc)]
+            else:
+                return self._start_charging(bus, o, cid, target)
+        trip = self.next_trip(bus)
+        if trip is None:
+            return []
+        if now > trip.departure_s + self.max_delay_s:
+            self.queue[bus].pop(0)
+            return [CancelTrip(trip.trip_id, f"{bus} more than {self.max_delay_s:.0f} s late")]
+        key = (bus, trip.trip_id)
+        cid = self.charge_before.get(key)
+        if cid is not None and key not in self.charge_done:
+            cloc = self.instance.charger(cid).location
+            if loc != cloc:
+                if now + self.dh_time(loc, cloc) + self.min_charge_s + self.dh_time(cloc, trip.origin) <= trip.departure_s:
+                    return self._stop(o) + [self._move(bus, cloc)]
+                self.charge_done.add(key)
+            elif now < trip.departure_s - self.dh_time(cloc, trip.origin) - self.step_s and o.soc < smax - 1e-3:
+                return self._start_charging(bus, o, cid, smax)
+            else:
+                self.charge_done.add(key)
+        if loc == trip.origin:
+            if now >= trip.departure_s:
+                veto = self._before_start(bus, trip, o, now)
+                if veto is not None:
+                    return veto
+                return self._stop(o) + [StartTrip(bus, trip.trip_id)]
+            return self._opportunity(bus, o, trip.departure_s - now)
+        leave_at = trip.departure_s - self.dh_time(loc, trip.origin)
+        if now >= leave_at - self.step_s:
+            return self._stop(o) + [self._move(bus, trip.origin)]
+        return self._opportunity(bus, o, leave_at - now)
+
+    def _opportunity(self, bus: str, o: BusObservation, slack_s: float) -> list[Command]:
+        if not self.opportunistic or slack_s < self.min_charge_s:
+            return []
+        c = self.instance.charger_at(o.location)
+        if c is None:
+            return []
+        return self._start_charging(bus, o, c.charger_id, self.instance.fleet.battery.soc_max)
+

@@ -1,0 +1,231 @@
+"""Dynamic dispatcher: rolling-horizon re-planning from on-line trip-energy predictions.
+
+Every ``replan_interval_s`` (and at once after any bus changes state, or a vetoed departure) it:
+
+1. learns, per line, the ratio actual/planned trip energy (EMA over completed trips) and the
+   ratio of the ECP's current on-line predictions E_trip to the planned energy of trips under
+   way; the larger of the two (conservative) scales the planned energy of upcoming trips of that
+   line, times ``energy_margin``; durations are scaled the same way from predicted arrivals;
+2. predicts each bus's availability: idle/charging -> now, where it stands, soc*C; on a trip ->
+   ECP predicted arrival at the destination with soc*C - (E_trip - energy used so far); deadheading
+   -> its ETA at the deadhead destination;
+3. assigns buses to the trips departing within ``horizon_s`` with :func:`scheduler.replan.replan`
+   (staged linear_sum_assignment; lateness, deadhead, spare use and block swaps cost; reserve or
+   arrival-SOC violations are infeasible; charging while waiting has value). Only the resulting
+   queues are kept: the next re-plan revises them (receding horizon);
+4. cancels trips that are due and that no bus can take; sends idle buses without work and below
+   soc_max to the nearest charger; buses charge opportunistically whenever idle at a charger.
+
+At departure the bus is checked again against the latest prediction and vetoed if
+``soc*C - E_hat < (soc_min + buffer)*C`` or ``soc < reserve``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from scheduler.dispatch_base import BaseDispatcher
+from scheduler.model import Instance, Trip
+from scheduler.plan import Plan
+from scheduler.protocol import BusObservation, BusState, CallSpare, CancelTrip, Command, Deadhead
+from scheduler.replan import FleetState, ReplanWeights, UpcomingTrips, replan
+
+
+@dataclass(frozen=True)
+class DynamicConfig:
+    horizon_s: float = 5400.0
+    replan_interval_s: float = 60.0
+    stage_window_s: float = 900.0
+    energy_margin: float = 1.05
+    buffer_soc: float = 0.02
+    max_late_s: float = 900.0
+    max_delay_s: float = 1800.0
+    min_charge_s: float = 300.0
+    ema_alpha: float = 0.3
+    weights: ReplanWeights = ReplanWeights()
+
+
+class DynamicDispatcher(BaseDispatcher):
+    mode = "dynamic"
+
+    def __init__(self, instance: Instance, plan: Plan | None = None, config: DynamicConfig = DynamicConfig()):
+        super().__init__(instance, config.min_charge_s, config.max_delay_s, opportunistic=True)
+        self.cfg = config
+        tt = instance.timetable
+        dh = instance.deadheads
+        self.bus_ids = list(instance.fleet.all_ids)
+        self.bus_index = {b: k for k, b in enumerate(self.bus_ids)}
+        self.planned_e = tt.column("planned_energy_j").astype(float)
+        self.planned_dur = tt.column("arrival_s") - tt.column("departure_s")
+        self.dep = tt.column("departure_s").astype(float)
+        self.orig = np.array([dh.idx(t.origin) for t in tt.trips])
+        self.dest = np.array([dh.idx(t.destination) for t in tt.trips])
+        self.line = [t.line_id for t in tt.trips]
+        self.incumbent_plan = np.full(len(tt), -1)
+        if plan is not None:
+            for k, block in enumerate(plan.blocks[:len(self.bus_ids)]):
+                for tid in block.trip_ids:
+                    self.incumbent_plan[tt.index[tid]] = k
+        rate = np.zeros(len(dh.locations))
+        for c in instance.chargers:
+            rate[dh.idx(c.location)] = c.power_w * c.efficiency
+        self.rate_at = rate
+        self.cap_soc = min([instance.fleet.battery.soc_max] + [c.cv_threshold_soc for c in instance.chargers])
+        self.ema_e: dict[str, float] = {}
+        self.ema_d: dict[str, float] = {}
+        self.seen_last: set[str] = set()
+        self.trip_start: dict[str, float] = {}
+        self.dh_eta: dict[str, tuple[float, float, str]] = {}
+        self.dh_eta_from: dict[str, str] = {}
+        self.last_replan = -np.inf
+        self.force = False
+        self.prev_state: dict[str, BusState] = {}
+        self.unassigned: set[int] = set()
+
+    # -- learning from observations ----------------------------------------------------------
+    def observe(self, now_s: float, observations) -> None:
+        super().observe(now_s, observations)
+        a = self.cfg.ema_alpha
+        for o in observations:
+            if self.prev_state.get(o.bus_id) not in (None, o.state):
+                self.force = True
+            self.prev_state[o.bus_id] = o.state
+            if o.state == BusState.ON_TRIP and o.trip_id not in self.trip_start:
+                self.trip_start[o.trip_id] = now_s
+            if o.last_trip_id and o.last_trip_id not in self.seen_last and o.last_trip_energy_j is not None:
+                self.seen_last.add(o.last_trip_id)
+                k = self.instance.timetable.index[o.last_trip_id]
+                line = self.line[k]
+                r = o.last_trip_energy_j / max(self.planned_e[k], 1.0)
+                self.ema_e[line] = r if line not in self.ema_e else (1 - a) * self.ema_e[line] + a * r
+                if o.last_trip_arrival_s is not None and o.last_trip_id in self.trip_start:
+                    rd = (o.last_trip_arrival_s - self.trip_start[o.last_trip_id]) / self.planned_dur[k]
+                    self.ema_d[line] = rd if line not in self.ema_d else (1 - a) * self.ema_d[line] + a * rd
+
+    def _ratios(self) -> tuple[dict[str, float], dict[str, float]]:
+        cur_e: dict[str, list[float]] = {}
+        cur_d: dict[str, list[float]] = {}
+        for o in self.obs.values():
+            if o.state == BusState.ON_TRIP and o.predicted_trip_energy_j is not None:
+                k = self.instance.timetable.index[o.trip_id]
+                cur_e.setdefault(self.line[k], []).append(o.predicted_trip_energy_j / max(self.planned_e[k], 1.0))
+                if o.predicted_arrival_s is not None and o.trip_id in self.trip_start:
+                    cur_d.setdefault(self.line[k], []).append(
+                        (o.predicted_arrival_s - self.trip_start[o.trip_id]) / self.planned_dur[k])
+        out = []
+        for ema, cur in ((self.ema_e, cur_e), (self.ema_d, cur_d)):
+            r = {}
+            for line in set(ema) | set(cur):
+                vals = [ema[line]] if line in ema else []
+                if line in cur:
+                    vals.append(float(np.mean(cur[line])))
+                r[line] = max(max(vals), 1.0) if ema is self.ema_d else max(vals)
+            out.append(r)
+        return out[0], out[1]
+
+    def energy_estimate(self, k: int, ratio_e: dict[str, float]) -> float:
+        glob = max(ratio_e.values()) if ratio_e else 1.0
+        return float(self.planned_e[k] * ratio_e.get(self.line[k], glob) * self.cfg.energy_margin)
+
+    # -- re-planning ---------------------------------------------------------------------------
+    def fleet_state(self, now_s: float, ratio_e: dict[str, float]) -> FleetState:
+        dh = self.instance.deadheads
+        C = self.instance.fleet.battery.capacity_j
+        n = len(self.bus_ids)
+        ready = np.full(n, now_s)
+        loc = np.zeros(n, dtype=int)
+        energy = np.zeros(n)
+        avail = np.zeros(n, dtype=bool)
+        for b, k in self.bus_index.items():
+            o = self.obs.get(b)
+            if o is None or o.state == BusState.STRANDED:
+                continue
+            avail[k] = True
+            energy[k] = o.soc * C
+            if o.state in (BusState.IDLE, BusState.CHARGING):
+                loc[k] = dh.idx(o.location)
+            elif o.state == BusState.ON_TRIP:
+                t = self.instance.timetable.index[o.trip_id]
+                loc[k] = self.dest[t]
+                pred = o.predicted_trip_energy_j if o.predicted_trip_energy_j is not None else self.energy_estimate(t, ratio_e)
+                energy[k] -= max(pred - (o.energy_used_j or 0.0), 0.0)
+                start = self.trip_start.get(o.trip_id, now_s)
+                arr = o.predicted_arrival_s if o.predicted_arrival_s is not None else start + self.planned_dur[t]
+                ready[k] = max(arr, now_s)
+            else:
+                t0, t1, to = self.dh_eta.get(b, (now_s, now_s, o.destination or self.instance.fleet.depot))
+                loc[k] = dh.idx(to)
+                ready[k] = max(t1, now_s)
+                frac = 1.0 if t1 <= t0 else np.clip((t1 - now_s) / (t1 - t0), 0.0, 1.0)
+                src = self.dh_eta_from.get(b, to)
+                energy[k] -= frac * dh.energy_j[dh.idx(src), dh.idx(to)]
+        unused = np.array([b in self.spares and b not in self.activated for b in self.bus_ids])
+        return FleetState(ready, loc, energy, self.rate_at[loc], unused, avail)
+
+    def _prepare(self, now_s: float) -> None:
+        if not (self.force or now_s - self.last_replan >= self.cfg.replan_interval_s):
+            return
+        t0 = time.perf_counter()
+        self.force = False
+        self.last_replan = now_s
+        ratio_e, ratio_d = self._ratios()
+        fs = self.fleet_state(now_s, ratio_e)
+        pend = np.array([k for k, t in enumerate(self.instance.timetable.trips)
+                         if self.status[t.trip_id] == "pending" and self.dep[k] <= now_s + self.cfg.horizon_s], dtype=int)
+        current = {tid: self.bus_index[b] for b, q in self.queue.items() for tid in q[:1]}
+        tt = self.instance.timetable
+        inc = np.array([current.get(tt.trips[k].trip_id, self.incumbent_plan[k]) for k in pend], dtype=int)
+        glob_d = max(ratio_d.values()) if ratio_d else 1.0
+        up = UpcomingTrips(self.dep[pend], self.orig[pend], self.dest[pend],
+                           np.array([self.energy_estimate(k, ratio_e) for k in pend]),
+                           np.array([self.planned_dur[k] * ratio_d.get(self.line[k], glob_d) for k in pend]), inc)
+        b = self.instance.fleet.battery
+        dh = self.instance.deadheads
+        assign = replan(fs, up, dh.time_s, dh.energy_j, b.capacity_j, b.soc_min, b.reserve_soc, self.cap_soc,
+                        self.cfg.buffer_soc, self.cfg.max_late_s, self.cfg.stage_window_s, self.cfg.weights)
+        self.queue = {bus: [] for bus in self.bus_ids}
+        for pos in np.argsort(up.departure_s, kind="stable"):
+            if assign[pos] >= 0:
+                self.queue[self.bus_ids[assign[pos]]].append(tt.trips[pend[pos]].trip_id)
+        self.unassigned = {int(pend[p]) for p in np.nonzero(assign < 0)[0]}
+        for bus in self.bus_ids:
+            o = self.obs.get(bus)
+            if self.queue[bus]:
+                self.charge_request.pop(bus, None)
+            elif (o is not None and o.state == BusState.IDLE and o.soc < b.soc_max - 0.05
+                  and not (bus in self.spares and bus not in self.activated)):
+                cid = self.nearest_charger(o.location)
+                if cid is not None:
+                    self.charge_request[bus] = (cid, b.soc_max)
+        self.latency_s.append(time.perf_counter() - t0)
+
+    def _extra_commands(self, now_s: float) -> list[Command]:
+        cmds: list[Command] = []
+        for k in sorted(self.unassigned):
+            tid = self.instance.timetable.trips[k].trip_id
+            if self.dep[k] <= now_s and self.status[tid] == "pending":
+                cmds.append(CancelTrip(tid, "no feasible bus in the re-plan"))
+                self.unassigned.discard(k)
+        return cmds
+
+    def _before_start(self, bus: str, trip: Trip, o: BusObservation, now_s: float) -> list[Command] | None:
+        b = self.instance.fleet.battery
+        ratio_e, _ = self._ratios()
+        est = self.energy_estimate(self.instance.timetable.index[trip.trip_id], ratio_e)
+        if o.soc >= b.reserve_soc and o.soc * b.capacity_j - est >= (b.soc_min + self.cfg.buffer_soc) * b.capacity_j:
+            return None
+        self.queue[bus] = []
+        self.force = True
+        return []
+
+    def control(self, now_s: float) -> list[Command]:
+        cmds = super().control(now_s)
+        for c in cmds:
+            if isinstance(c, (Deadhead, CallSpare)):
+                frm = self.obs[c.bus_id].location
+                self.dh_eta[c.bus_id] = (now_s, now_s + self.dh_time(frm, c.to_location), c.to_location)
+                self.dh_eta_from[c.bus_id] = frm
+        return cmds
