@@ -27,26 +27,31 @@ def segment_kinematics(distance_m, speed_mps, accel_limit_mps2: float, decel_lim
               v_{s,i} = \\tfrac12 (v_i + v_{i+1}), \\quad
               a_{s,i} = \\frac{v_{i+1} - v_i}{\\Delta t_i}
 
-    A segment with both ends at rest (two stops in a row, or standing just before a stop) has
-    no finite constant-acceleration time; it is driven as the accel-decel triangle allowed by
-    the limits, :math:`\\Delta t = \\sqrt{2\\Delta d (1/a_{acc} + 1/|a_{dec}|)}`, with mean speed
-    :math:`\\Delta d / \\Delta t` and zero mean acceleration.
+    A segment that this would have the bus crawl along, slower than accelerating and then
+    braking within the limits would cover it, is driven as that accel-decel triangle
+    instead, :math:`\Delta t = \min(2\Delta d/(v_i + v_{i+1}),\; \sqrt{2\Delta d (1/a_{acc}
+    + 1/|a_{dec}|)})`, with mean speed :math:`\Delta d / \Delta t`. This covers both ends at
+    rest (two stops in a row, a bus standing just before a stop), where eq. (8) has no finite
+    value, and a bus creeping at a few cm/s, where it would predict minutes for a few metres.
+    On a uniform grid it only ever applies at the measured point; a short segment followed by
+    a long one into a stop can trigger it elsewhere.
     """
     d = np.asarray(distance_m, dtype=float)
     v = np.asarray(speed_mps, dtype=float)
     dd = np.diff(d)
-    vsum = v[:-1] + v[1:]
-    rest = vsum <= 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dt = 2.0 * dd / vsum
-        accel = np.diff(v) / dt
-    v_seg = 0.5 * vsum
-    if rest.any():
-        tri = np.sqrt(2.0 * dd[rest] * (1.0 / accel_limit_mps2 - 1.0 / decel_limit_mps2))
-        dt[rest] = tri
-        v_seg[rest] = dd[rest] / tri
-        accel[rest] = 0.0
-    return v_seg, accel, dt
+    dt = np.minimum(2.0 * dd / np.maximum(v[:-1] + v[1:], _TINY_MPS),
+                    triangle_time_s(dd, accel_limit_mps2, decel_limit_mps2))
+    return dd / dt, np.diff(v) / dt, dt
+
+
+def triangle_time_s(length_m, accel_limit_mps2: float, decel_limit_mps2: float):
+    """Time to cover a length from rest to rest at the acceleration limits [s]."""
+    return np.sqrt(2.0 * np.asarray(length_m, float) * (1.0 / accel_limit_mps2
+                                                         - 1.0 / decel_limit_mps2))
+
+
+#: Floor of v_i + v_i+1 so that eq. (8) gives a huge time instead of a division by zero.
+_TINY_MPS = 1e-12
 
 
 def wheel_force_n(accel_mps2, speed_mps, mass_kg, params: BusParams, grade=None) -> np.ndarray:

@@ -168,6 +168,8 @@ class LossMap:
     def __call__(self, speed_mps, force_n) -> np.ndarray:
         # Written for small arrays in the per-step path: few numpy calls, no np.clip (slow
         # wrapper), in-place where possible.
+        if np.ndim(speed_mps) == 0 and np.ndim(force_n) == 0:
+            return np.float64(self.scalar(float(speed_mps), float(force_n)))
         v0, sv, smax, f0, sf, tmax, nf1 = self._grid_consts
         s = np.subtract(speed_mps, v0, dtype=float)
         s *= sv
@@ -181,9 +183,7 @@ class LossMap:
         j = t.astype(np.intp)
         s -= i
         t -= j
-        i *= nf1
-        i += j
-        c = self._cells_t[:, i]
+        c = self._cells_t[:, i * nf1 + j]
         out = c[3] * t
         out += c[2]
         out *= s

@@ -76,7 +76,7 @@ class RouteTracker:
     .. math:: l^2 + ((s - s_{pred}) / k)^2
 
     with l the distance to a segment, s the distance along the route of the foot point and
-    k = 2, and never further back than ``gps_noise_m`` behind the last match. So a route that
+    k = 10 (the along-track term only breaks ties between passes of similar distance), and never further back than ``gps_noise_m`` behind the last match. So a route that
     passes the same street twice, in either direction, or loops back to its start, is
     matched to the pass the bus is on. A fix further than ``off_route_m`` from the window is
     tried against the whole route (eq. 1): if that finds the route ahead of the bus (it
@@ -91,7 +91,7 @@ class RouteTracker:
     lookahead_m : minimum search window ahead of the predicted position [m].
     """
 
-    ALONG_TRACK_WEIGHT = 0.5  # 1/k
+    ALONG_TRACK_WEIGHT = 0.1  # 1/k
 
     def __init__(self, route: Route, *, gps_noise_m: float = 10.0, off_route_m: float = 40.0,
                  lookahead_m: float = 60.0) -> None:

@@ -8,7 +8,7 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
-from .energy import segment_energy_j
+from .energy import _TINY_MPS, segment_energy_j, triangle_time_s
 from .errors import InputError
 from .matching import RouteTracker
 from .params import GRAVITY_MPS2, BusParams
@@ -34,7 +34,7 @@ class ECPEstimate(NamedTuple):
     """What the predictor reports after an update (SI units)."""
 
     time_s: float
-    index: int                 #: matched point I
+    point_index: int           #: matched point I
     distance_m: float          #: travelled distance along the route from its start
     offset_m: float            #: distance of the fix from the route
     speed_mps: float           #: the speed used
@@ -42,8 +42,13 @@ class ECPEstimate(NamedTuple):
     energy_consumed_j: float   #: eq. (14)
     energy_remaining_j: float  #: eq. (13)
     energy_trip_j: float       #: eq. (15)
-    flags: int                 #: ECPFlag bits
+    flag_bits: int             #: ECPFlag bits
 
+
+#: The bus has arrived (E_remaining = 0, E_trip = E_consumed as in the paper) when its foot
+#: point is this close to the route's end [m], or standing still this close (GPS noise).
+_ARRIVED_M = 1.0
+_ARRIVED_STANDING_M = 15.0
 
 #: Points of the route over which the state-dependent part of the profile is evaluated first.
 _WINDOW = 24
@@ -84,6 +89,8 @@ class OnlineECP:
         self.tracker = RouteTracker(route, **tracker_options) if route.has_geometry else None
         self._free_speed = np.sqrt(self.tables.free_m2ps2)
         self._seg_grade = route.segment_grade()
+        self._triangle_s = triangle_time_s(self.tables.seg_len_m, params.accel_limit_mps2,
+                                           params.decel_limit_mps2)
         self._suffix_cache: "OrderedDict[float, tuple]" = OrderedDict()
         self._mass: Optional[float] = initial_mass_kg
         self._mass_registered = False
@@ -93,6 +100,7 @@ class OnlineECP:
         self._speed = 0.0
         self._index = 0
         self._distance = float(route.distance_m[0])
+        self._end_m = float(route.distance_m[-1])
         self.last: Optional[ECPEstimate] = None
 
     # ------------------------------------------------------------------ inputs
@@ -173,6 +181,9 @@ class OnlineECP:
                 if self.tracker.jumped:
                     flags |= ECPFlag.JUMPED
                 self._index, self._distance = m.index, m.distance_m
+                to_go = self._end_m - m.distance_m
+                if to_go <= _ARRIVED_M or (standstill and to_go <= _ARRIVED_STANDING_M):
+                    self._index = self.route.n_points - 1
 
         remaining = self.remaining_energy_j(self._index, self._speed, self._mass)
         self.last = ECPEstimate(time_s, self._index, self._distance - float(self.route.distance_m[0]),
@@ -217,17 +228,11 @@ class OnlineECP:
         speeds = np.empty(j - index + 1)
         speeds[0] = speed_mps
         speeds[1:] = np.sqrt(u)
-        if speeds[0] + speeds[1] <= 0.0:  # standing right before a stop: triangle rule
-            grade = None if self._seg_grade is None else self._seg_grade[index:j]
-            head = float(np.sum(segment_energy_j(t.d_m[index:j + 1], speeds, mass_kg,
-                                                 self.params, grade)))
-            return head + float(suffix[j])
         p = self.params
         v0, v1 = speeds[:-1], speeds[1:]
-        vsum = v0 + v1
         dd = t.seg_len_m[index:j]
-        dt = 2.0 * dd / vsum
-        vs = 0.5 * vsum
+        dt = np.minimum(2.0 * dd / np.maximum(v0 + v1, _TINY_MPS), self._triangle_s[index:j])
+        vs = dd / dt
         force = (p.effective_mass_factor * mass_kg) * ((v1 - v0) / dt) \
             + p.aero_coef_kg_per_m * vs * vs + roll_n[index:j]
         head = float(np.dot(force, dd) + np.dot(p.loss(vs, force), dt)) \

@@ -27,7 +27,8 @@ def remaining_energy_loop_j(route: Route, index: int, speed_mps: float, mass_kg:
     for i in range(index, n - 1):                                                     # (5)
         v[i + 1] = min(math.sqrt(v[i] ** 2 + 2 * params.accel_limit_mps2 * (d[i + 1] - d[i])),
                        vmax[i + 1])
-    v[n - 1] = 0.0
+    if index < n - 1:
+        v[n - 1] = 0.0                                                                # v_N = 0
     for i in range(n - 1, index + 1, -1):                                             # (7)
         v[i - 1] = min(math.sqrt(v[i] ** 2 - 2 * params.decel_limit_mps2 * (d[i] - d[i - 1])),
                        v[i - 1])
@@ -35,14 +36,12 @@ def remaining_energy_loop_j(route: Route, index: int, speed_mps: float, mass_kg:
     energy = 0.0
     for i in range(index, n - 1):
         dd = d[i + 1] - d[i]
-        if v[i] + v[i + 1] > 0:
-            dt = 2 * dd / (v[i] + v[i + 1])                                           # (8)
-            vs = 0.5 * (v[i] + v[i + 1])                                              # (9)
-            a = (v[i + 1] - v[i]) / dt                                                # (10)
-        else:  # both ends at rest: the accel-decel triangle (see energy.segment_kinematics)
-            dt = math.sqrt(2 * dd * (1 / params.accel_limit_mps2 - 1 / params.decel_limit_mps2))
-            vs = dd / dt
-            a = 0.0
+        tri = math.sqrt(2 * dd * (1 / params.accel_limit_mps2 - 1 / params.decel_limit_mps2))
+        vsum = v[i] + v[i + 1]
+        dt = 2 * dd / vsum if vsum > 0 else math.inf                                 # (8)
+        dt = min(dt, tri)  # a crawl is driven as the accel-decel triangle (energy.py)
+        vs = dd / dt                                                                  # (9)
+        a = (v[i + 1] - v[i]) / dt                                                    # (10)
         if grade is None:
             resist = params.rolling_coef * mass_kg * GRAVITY_MPS2
         else:

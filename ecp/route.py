@@ -25,8 +25,10 @@ CSV_COLUMNS = {
     "grade": (False, "road grade rise/run [-] at the point"),
 }
 
-#: Length of the window over which curvature is estimated from headings [m].
-CURVATURE_WINDOW_M = 20.0
+#: Width (standard deviation) of the kernel that turns vertex turns into curvature [m].
+CURVATURE_SIGMA_M = 8.0
+#: Window over which the grade is estimated from elevations [m].
+GRADE_WINDOW_M = 20.0
 
 
 def _array(name: str, values, n: Optional[int], dtype=float) -> np.ndarray:
@@ -163,7 +165,7 @@ class Route:
     def from_polyline(cls, x_m, y_m, speed_limit_mps, stop_distance_m, *, spacing_m: float = 6.8,
                       z_m=None, to_lonlat: Optional[Callable] = None,
                       projection: Optional[Projection] = None,
-                      curvature_window_m: float = CURVATURE_WINDOW_M,
+                      curvature_sigma_m: float = CURVATURE_SIGMA_M,
                       name: str = "route") -> "Route":
         """Build a route from a driven polyline, resampled to about ``spacing_m``.
 
@@ -176,7 +178,7 @@ class Route:
         spacing_m : target spacing of the route points [m] (the paper: 6.8 m).
         z_m : optional (M,) elevation [m]; the grade is derived from it.
         to_lonlat : optional vectorised (x_m, y_m) -> (lon_deg, lat_deg); or give projection.
-        curvature_window_m : window of the heading-difference curvature estimate [m].
+        curvature_sigma_m : width of the curvature kernel, see :func:`curvature_from_polyline` [m].
         """
         x = np.asarray(x_m, float)
         y = np.asarray(y_m, float)
@@ -213,10 +215,10 @@ class Route:
         stop_idx = np.searchsorted(d, np.clip(stops, 0.0, s[-1]) - 2e-3)
         is_stop[np.minimum(stop_idx, d.size - 1)] = True
         is_stop[-1] = True
-        curv = curvature_from_polyline(x, y, d, curvature_window_m)
+        curv = curvature_from_polyline(x, y, d, curvature_sigma_m)
         grade = None
         if z is not None:
-            grade = grade_from_elevation(s, z, d, curvature_window_m)
+            grade = grade_from_elevation(s, z, d)
         lon = lat = None
         if to_lonlat is not None:
             lon, lat = to_lonlat(xi, yi)
@@ -236,23 +238,24 @@ class Route:
             raise InputError(f"Route.resample: spacing_m must be > 0, got {spacing_m}")
         s = self.distance_m - self.distance_m[0]
         stop_d = s[self.is_stop]
-        if self.has_geometry:
-            route = Route.from_polyline(self.x_m, self.y_m, self.speed_limit_mps, stop_d,
-                                        spacing_m=spacing_m, projection=self.projection,
-                                        name=self.name)
-            grade = None if self.grade is None else np.interp(route.distance_m, s, self.grade)
-            return Route(route.distance_m + self.distance_m[0], route.speed_limit_mps,
-                         route.curvature_per_m, route.is_stop, route.lon_deg, route.lat_deg,
-                         grade, route.x_m, route.y_m, route.projection, self.name)
         breaks = np.unique(np.concatenate([[0.0, s[-1]], stop_d]))
         pieces = [np.linspace(a, b, max(1, int(math.ceil((b - a) / spacing_m))) + 1)[:-1]
                   for a, b in zip(breaks[:-1], breaks[1:])]
         d = np.concatenate(pieces + [[s[-1]]])
         idx = np.clip(np.searchsorted(s, d, side="right") - 1, 0, s.size - 1)
         grade = None if self.grade is None else np.interp(d, s, self.grade)
-        return Route(d + self.distance_m[0], self.speed_limit_mps[idx],
-                     np.interp(d, s, self.curvature_per_m), np.isin(d, stop_d), grade=grade,
-                     name=self.name)
+        x = y = lon = lat = None
+        if self.has_geometry:
+            x, y = np.interp(d, s, self.x_m), np.interp(d, s, self.y_m)
+            chord = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(self.x_m), np.diff(self.y_m)))])
+            curv = curvature_from_polyline(self.x_m, self.y_m, np.interp(d, s, chord))
+            if self.lon_deg is not None:
+                lon, lat = self.projection.to_lonlat(x, y)
+        else:
+            curv = np.interp(d, s, self.curvature_per_m)
+        return Route(d + self.distance_m[0], self.speed_limit_mps[idx], curv, np.isin(d, stop_d),
+                     lon_deg=lon, lat_deg=lat, grade=grade, x_m=x, y_m=y,
+                     projection=self.projection, name=self.name)
 
     @classmethod
     def from_csv(cls, path, *, name: Optional[str] = None) -> "Route":
@@ -308,36 +311,40 @@ def _is_float(text) -> bool:
         return False
 
 
-def curvature_from_polyline(x_m, y_m, at_distance_m, window_m: float = CURVATURE_WINDOW_M):
+def curvature_from_polyline(x_m, y_m, at_distance_m, sigma_m: float = CURVATURE_SIGMA_M):
     """Signed curvature [1/m] of a polyline at given distances along it.
 
     Notes
     -----
-    The heading of the polyline is a step function of arc length, :math:`\\theta(s)`
-    (unwrapped). The curvature at :math:`s` is the heading change across a window :math:`L`,
+    A polyline turns only at its vertices: by :math:`\Delta\theta_v` at arc length
+    :math:`s_v`. Its curvature is that sum of point turns smoothed with a Gaussian kernel
+    :math:`G_\sigma`,
 
-    .. math:: c(s) = \\frac{\\theta(s + L/2) - \\theta(s - L/2)}{L},
+    .. math:: c(s) = \sum_v \Delta\theta_v \, G_\sigma(s - s_v),
 
-    with the window shortened at the ends of the polyline. A corner that a sparse shape
-    draws as one vertex is spread over :math:`L` (a 90 degree turn reads as a radius of
-    about 13 m for L = 20 m), and the jitter of a noisy shape averages out over the window
-    instead of turning into huge point curvatures.
+    which preserves the total turn of every bend. A dense shape of a circle gives its true
+    curvature; a corner that a sparse shape draws as a single 90 degree vertex reads, with
+    sigma = 8 m, as a peak of radius 12.8 m (the turning radius of a 12 m bus at a street
+    corner) instead of an infinite curvature; and the jitter of a noisy shape, whose turns
+    alternate in sign, averages out.
     """
     x = np.asarray(x_m, float)
     y = np.asarray(y_m, float)
     s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
     heading = np.unwrap(np.arctan2(np.diff(y), np.diff(x)))
+    turn = np.diff(heading)  # at the interior vertices 1..M-2
+    s_v = s[1:-1]
     at = np.asarray(at_distance_m, float)
-    lo = np.clip(at - 0.5 * window_m, 0.0, s[-1])
-    hi = np.clip(at + 0.5 * window_m, 0.0, s[-1])
-    idx = lambda q: np.clip(np.searchsorted(s, q, side="right") - 1, 0, heading.size - 1)  # noqa: E731
-    span = hi - lo
-    with np.errstate(invalid="ignore", divide="ignore"):
-        c = (heading[idx(hi - 1e-9)] - heading[idx(lo)]) / span
-    return np.where(span > 1e-6, c, 0.0)
+    out = np.zeros(at.size)
+    norm = 1.0 / (math.sqrt(2.0 * math.pi) * sigma_m)
+    for lo in range(0, at.size, 2048):  # blocks bound the (points x vertices) matrix
+        block = at[lo:lo + 2048]
+        z = (block[:, None] - s_v[None, :]) / sigma_m
+        out[lo:lo + 2048] = norm * (np.exp(-0.5 * z * z) @ turn)
+    return out
 
 
-def grade_from_elevation(s_m, z_m, at_distance_m, window_m: float = CURVATURE_WINDOW_M):
+def grade_from_elevation(s_m, z_m, at_distance_m, window_m: float = GRADE_WINDOW_M):
     """Road grade [-] at given distances: elevation difference across a window, over its length."""
     s = np.asarray(s_m, float)
     z = np.asarray(z_m, float)

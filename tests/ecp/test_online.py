@@ -1,0 +1,92 @@
+"""The on-line predictor: eqs. (14)-(15), the processed ECAS mass, and the paper's Fig. 7
+behaviour on a drive along the paper-like route."""
+import math
+
+import numpy as np
+import pytest
+
+import ecp
+from ecp import ECPFlag
+from ecp.replay import replay_trace, trip_wape_percent
+from ecp.synthetic import Slowdown, drive_trace, paper_like_route
+
+P = ecp.BusParams()
+
+
+@pytest.fixture(scope="module")
+def route():
+    return paper_like_route()
+
+
+def feed(o, t, lon, lat, v=0.0, u=650.0, i=0.0, m=15000.0, still=True, kneel=False, pedal=False):
+    return o.update(t, lon, lat, v, u, i, m, still, kneel, pedal)
+
+
+def test_consumed_energy_is_the_trapezoid_of_u_times_i(route):
+    o = ecp.OnlineECP(route, P)
+    lon, lat = float(route.lon_deg[0]), float(route.lat_deg[0])
+    currents = [0.0, 100.0, 300.0, 300.0, -50.0]
+    for k, cur in enumerate(currents):
+        est = feed(o, 0.5 * k, lon, lat, i=cur)
+    p = 650.0 * np.array(currents)
+    assert est.energy_consumed_j == pytest.approx(np.trapezoid(p, dx=0.5), rel=1e-12)
+    assert est.energy_trip_j == pytest.approx(est.energy_consumed_j + est.energy_remaining_j)
+
+
+def test_processed_ecas_mass_registers_only_when_allowed(route):
+    o = ecp.OnlineECP(route, P)
+    lon, lat = float(route.lon_deg[0]), float(route.lat_deg[0])
+    assert feed(o, 0, lon, lat, m=15000.0).mass_kg == 15000.0
+    assert feed(o, 1, lon, lat, m=11000.0, kneel=True).mass_kg == 15000.0  # kneeled: held
+    assert feed(o, 2, lon, lat, m=17000.0, still=False, v=2.0).mass_kg == 15000.0  # moving
+    assert feed(o, 3, lon, lat, m=16000.0, pedal=True).mass_kg == 15000.0  # pedal pressed
+    assert feed(o, 4, lon, lat, m=15500.0).mass_kg == 15500.0  # registers again
+
+
+def test_bad_inputs_are_flagged_and_held(route):
+    o = ecp.OnlineECP(route, P, initial_mass_kg=15000.0)
+    lon, lat = float(route.lon_deg[0]), float(route.lat_deg[0])
+    feed(o, 0, lon, lat, i=10.0)
+    est = o.update(1.0, math.nan, lat, math.nan, math.nan, 10.0, 15000.0, True)
+    assert est.flag_bits & ECPFlag.BAD_GPS and est.flag_bits & ECPFlag.BAD_SPEED
+    assert est.flag_bits & ECPFlag.BAD_POWER
+    assert est.energy_consumed_j == pytest.approx(6500.0)  # last good power held
+    assert math.isfinite(est.energy_trip_j)
+    est = feed(o, 1.0, lon, lat)
+    assert est.flag_bits & ECPFlag.BAD_TIME  # time did not advance
+
+
+def test_online_equals_the_full_profile_prediction(route):
+    o = ecp.OnlineECP(route, P, initial_mass_kg=16000.0)
+    for index, speed in [(0, 0.0), (10, 5.0), (400, 13.0), (423, 1.0), (424, 0.0), (700, 20.0),
+                         (1283, 0.5)]:
+        full = ecp.remaining_energy_j(ecp.predict_velocity(route, index, speed, P), 16000.0, P)
+        assert o.remaining_energy_j(index, speed, 16000.0) == pytest.approx(full, rel=1e-9, abs=1e-6)
+
+
+def test_paper_fig7_behaviour(route):
+    """After an unexpected deceleration E_trip rises; near the end E_trip < E_consumed."""
+    trace = drive_trace(route, P, mass_kg=15000.0, slowdowns=[Slowdown(2450.0, 2550.0, 3.0)])
+    est = replay_trace(route, trace, P)
+    d = est["distance_m"].to_numpy()
+    e_trip = est["energy_trip_j"].to_numpy()
+    before = e_trip[np.searchsorted(d, 2300.0)]  # before the driver starts braking
+    during = e_trip[(d > 2400.0) & (d < 2550.0)]
+    assert during.max() > before * 1.005  # the re-acceleration it will need is now predicted
+    final = est["energy_consumed_j"].iloc[-1]
+    # the final regenerative braking is already counted: E_remaining < 0 while braking in
+    braking = (d > route.length_m - 80.0) & (d < route.length_m - 5.0)
+    assert np.any(est["energy_remaining_j"].to_numpy()[braking] < 0.0)
+    assert np.all(est["energy_trip_j"].to_numpy()[braking] < est["energy_consumed_j"].to_numpy()[braking])
+    assert est["energy_trip_j"].iloc[-1] == pytest.approx(final, rel=1e-9)
+    # same model, same driver except the slowdown: the prediction is good, WAPE below 2 %
+    assert trip_wape_percent(est) < 2.0
+    assert not np.any(est["flag_bits"].to_numpy() & int(ECPFlag.OFF_ROUTE | ECPFlag.BAD_GPS))
+
+
+def test_a_bus_that_leaves_its_route_is_flagged(route):
+    o = ecp.OnlineECP(route, P, initial_mass_kg=15000.0)
+    lon, lat = float(route.lon_deg[0]), float(route.lat_deg[0])
+    feed(o, 0, lon, lat)
+    est = feed(o, 1, lon + 0.01, lat + 0.01)  # about 1.3 km away
+    assert est.flag_bits & ECPFlag.OFF_ROUTE and est.offset_m > 1000.0 and est.point_index == 0
