@@ -88,5 +88,5 @@ def test_a_bus_that_leaves_its_route_is_flagged(route):
     o = ecp.OnlineECP(route, P, initial_mass_kg=15000.0)
     lon, lat = float(route.lon_deg[0]), float(route.lat_deg[0])
     feed(o, 0, lon, lat)
-    est = feed(o, 1, lon + 0.01, lat + 0.01)  # about 1.3 km away
-    assert est.flag_bits & ECPFlag.OFF_ROUTE and est.offset_m > 1000.0 and est.point_index == 0
+    est = feed(o, 1, lon + 0.01, lat + 0.01)  # 1.3 km from here, 322 m from the nearest route part
+    assert est.flag_bits & ECPFlag.OFF_ROUTE and est.offset_m > 300.0 and est.point_index == 0
