@@ -7,7 +7,7 @@ from .params import GRAVITY_MPS2, BusParams
 
 
 def segment_kinematics(distance_m, speed_mps, accel_limit_mps2: float, decel_limit_mps2: float):
-    """Per-segment speed, acceleration and duration of a profile given at route points.
+    r"""Per-segment speed, acceleration and duration of a profile given at route points.
 
     Parameters
     ----------
@@ -23,9 +23,9 @@ def segment_kinematics(distance_m, speed_mps, accel_limit_mps2: float, decel_lim
     -----
     Eqs. (8)-(10) with constant acceleration on a segment:
 
-    .. math:: \\Delta t_i = \\frac{2 (d_{i+1} - d_i)}{v_i + v_{i+1}}, \\quad
-              v_{s,i} = \\tfrac12 (v_i + v_{i+1}), \\quad
-              a_{s,i} = \\frac{v_{i+1} - v_i}{\\Delta t_i}
+    .. math:: \Delta t_i = \frac{2 (d_{i+1} - d_i)}{v_i + v_{i+1}}, \quad
+              v_{s,i} = \tfrac12 (v_i + v_{i+1}), \quad
+              a_{s,i} = \frac{v_{i+1} - v_i}{\Delta t_i}
 
     A segment that this would have the bus crawl along, slower than accelerating and then
     braking within the limits would cover it, is driven as that accel-decel triangle
@@ -55,10 +55,10 @@ _TINY_MPS = 1e-12
 
 
 def wheel_force_n(accel_mps2, speed_mps, mass_kg, params: BusParams, grade=None) -> np.ndarray:
-    """Mean driving force at the wheels [N], eq. (11), with an optional road-grade term.
+    r"""Mean driving force at the wheels [N], eq. (11), with an optional road-grade term.
 
-    .. math:: F = m_{eff} a + c_r m g \\cos\\theta + c_a v^2 + m g \\sin\\theta,
-              \\quad \\tan\\theta = \\text{grade}
+    .. math:: F = m_{eff} a + c_r m g \cos\theta + c_a v^2 + m g \sin\theta,
+              \quad \tan\theta = \text{grade}
 
     Without grade this is eq. (11) exactly (the paper's route is flat).
     """
@@ -100,7 +100,7 @@ def segment_energy_j(distance_m, speed_mps, mass_kg: float, params: BusParams,
 
 
 def remaining_energy_j(profile, mass_kg: float, params: BusParams = BusParams()) -> float:
-    """Predicted energy to drive the rest of the route [J], eq. (13).
+    r"""Predicted energy to drive the rest of the route [J], eq. (13).
 
     Parameters
     ----------
@@ -110,7 +110,7 @@ def remaining_energy_j(profile, mass_kg: float, params: BusParams = BusParams())
 
     Notes
     -----
-    .. math:: E_{remaining} = \\sum_{i=I}^{N-1} P_{inv,i} (\\tilde t_{i+1} - \\tilde t_i)
+    .. math:: E_{remaining} = \sum_{i=I}^{N-1} P_{inv,i} (\tilde t_{i+1} - \tilde t_i)
     """
     if profile.speed_mps.size < 2:
         return 0.0

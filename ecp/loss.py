@@ -61,7 +61,7 @@ class DriveLine:
 
 
 def drive_line_loss_w(speed_mps, force_n, drive: DriveLine = DriveLine()) -> np.ndarray:
-    """Electrical loss power of a central-motor drive line [W].
+    r"""Electrical loss power of a central-motor drive line [W].
 
     Parameters
     ----------
@@ -75,10 +75,10 @@ def drive_line_loss_w(speed_mps, force_n, drive: DriveLine = DriveLine()) -> np.
 
     Notes
     -----
-    With motor speed :math:`\\omega = i v / r` and torque :math:`T = F r / i`,
+    With motor speed :math:`\omega = i v / r` and torque :math:`T = F r / i`,
 
-    .. math:: P_{loss} = k_{cu} T^2 + k_{fe1}\\omega + k_{fe2}\\omega^2
-              + (k_{gear} + k_{inv}) |F v| + k_{drag}\\omega + P_{idle}
+    .. math:: P_{loss} = k_{cu} T^2 + k_{fe1}\omega + k_{fe2}\omega^2
+              + (k_{gear} + k_{inv}) |F v| + k_{drag}\omega + P_{idle}
 
     Losses always reduce the power that reaches the battery while regenerating.
     """

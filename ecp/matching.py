@@ -8,6 +8,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import _kernels
 from .errors import InputError
 from .route import Route
 
@@ -57,9 +58,9 @@ def _project(seg: SegmentTable, lo: int, hi: int, x: float, y: float):
 
 
 def match_nearest(route: Route, x_m: float, y_m: float) -> Match:
-    """Eq. (1): the segment with the shortest Euclidean distance to the position, over all.
+    r"""Eq. (1): the segment with the shortest Euclidean distance to the position, over all.
 
-    .. math:: I = \\arg\\min_i l_i
+    .. math:: I = \arg\min_i l_i
     """
     seg = segment_table(route)
     l2, s = _project(seg, 0, seg.x0.size, x_m, y_m)
@@ -114,19 +115,14 @@ class RouteTracker:
         s_last = self.last.distance_m
         s_pred = s_last + max(speed_mps, 0.0) * max(dt_s, 0.0)
         s_min = s_last - self.gps_noise_m
-        ahead = max(self.lookahead_m, s_pred - s_last + self.lookahead_m)
-        d0 = seg.d0_m
-        lo = max(int(np.searchsorted(d0, s_min, side="right")) - 1, 0)
-        hi = min(int(np.searchsorted(d0, s_pred + ahead, side="right")), d0.size)
-        l2, s = _project(seg, lo, hi, x_m, y_m)
-        w = (s - s_pred) * self.ALONG_TRACK_WEIGHT
-        cost = l2 + w * w
-        cost[s < s_min] = np.inf
-        k = int(np.argmin(cost))
+        # window: from s_min to lookahead_m beyond twice the predicted advance
+        k, l2, s = _kernels.track(seg.x0, seg.y0, seg.dx, seg.dy, seg.length_m, seg.inv_len2,
+                                  seg.d0_m, s_min, 2.0 * s_pred - s_last + self.lookahead_m,
+                                  x_m, y_m, s_pred, self.ALONG_TRACK_WEIGHT)
         self.jumped = False
-        if l2[k] <= self.off_route_m ** 2:
+        if k >= 0 and l2 <= self.off_route_m ** 2:
             self.off_route = False
-            self.last = Match(lo + k, float(s[k]), math.sqrt(float(l2[k])))
+            self.last = Match(int(k), float(s), math.sqrt(l2))
             return self.last
         best = match_nearest(self.route, x_m, y_m)
         if best.offset_m <= self.off_route_m and best.distance_m >= s_min:

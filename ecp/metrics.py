@@ -18,7 +18,7 @@ def prediction_error(trip_energy_j, final_energy_j: float) -> np.ndarray:
 
 
 def wape_percent(distance_m, trip_energy_j, final_energy_j: float) -> float:
-    """Weighted average prediction error [%], eq. (17).
+    r"""Weighted average prediction error [%], eq. (17).
 
     Parameters
     ----------
@@ -28,7 +28,7 @@ def wape_percent(distance_m, trip_energy_j, final_energy_j: float) -> float:
 
     Notes
     -----
-    .. math:: WAPE = \\frac{\\sum_i w_i PE(d_i)}{\\sum_i w_i}, \\quad w_i = 1 - d_i / d_N
+    .. math:: WAPE = \frac{\sum_i w_i PE(d_i)}{\sum_i w_i}, \quad w_i = 1 - d_i / d_N
 
     with :math:`d_N` the largest travelled distance (the trip's length). Predictions at the
     start weigh most, those at the end nothing.

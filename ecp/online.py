@@ -9,7 +9,9 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from .energy import _TINY_MPS, segment_energy_j, triangle_time_s
+from . import _kernels
 from .errors import InputError
+from .loss import LossMap
 from .matching import RouteTracker
 from .params import GRAVITY_MPS2, BusParams
 from .route import Route
@@ -89,6 +91,9 @@ class OnlineECP:
         self.tracker = RouteTracker(route, **tracker_options) if route.has_geometry else None
         self._free_speed = np.sqrt(self.tables.free_m2ps2)
         self._seg_grade = route.segment_grade()
+        loss = params.loss
+        self._kernel_loss = ((loss._cells,) + loss._grid_consts
+                             if isinstance(loss, LossMap) else None)
         self._triangle_s = triangle_time_s(self.tables.seg_len_m, params.accel_limit_mps2,
                                            params.decel_limit_mps2)
         self._suffix_cache: "OrderedDict[float, tuple]" = OrderedDict()
@@ -203,10 +208,21 @@ class OnlineECP:
         evaluates only the points where the profile depends on the bus's state.
         """
         t = self.tables
-        n = t.d_m.size
-        if index >= n - 1:
+        if index >= t.d_m.size - 1:
             return 0.0
         suffix, roll_n = self._mass_terms(mass_kg)
+        p = self.params
+        if self._kernel_loss is not None:
+            return _kernels.remaining_energy(
+                t.d_m, t.seg_len_m, t.q_m2ps2, t.backward_m2ps2, t.forward_m2ps2,
+                self._triangle_s, roll_n, suffix, t.accel2_mps2, int(index), float(speed_mps),
+                p.effective_mass_factor * mass_kg, p.aero_coef_kg_per_m, p.aux_power_w,
+                *self._kernel_loss)
+        return self._remaining_numpy(index, speed_mps, mass_kg, suffix, roll_n)
+
+    def _remaining_numpy(self, index, speed_mps, mass_kg, suffix, roll_n) -> float:
+        """The same with numpy, for any loss callable."""
+        t = self.tables
         stop = int(t.next_stop[index])
         end = min(index + _WINDOW, stop)
         v2 = speed_mps * speed_mps

@@ -312,7 +312,7 @@ def _is_float(text) -> bool:
 
 
 def curvature_from_polyline(x_m, y_m, at_distance_m, sigma_m: float = CURVATURE_SIGMA_M):
-    """Signed curvature [1/m] of a polyline at given distances along it.
+    r"""Signed curvature [1/m] of a polyline at given distances along it.
 
     Notes
     -----

@@ -1,17 +1,17 @@
-"""State-free quantities of a route and parameter set, computed once and shared by all buses.
+r"""State-free quantities of a route and parameter set, computed once and shared by all buses.
 
 Notes
 -----
 In squared speed :math:`u = v^2` over distance, the forward pass (5) and the backward pass
 (7) are min-plus recurrences:
 
-.. math:: u^{acc}_{i+1} = \\min(u^{acc}_i + 2 a_{acc} \\Delta d_i,\\; u_{max,i+1}), \\qquad
-          u_{i-1} = \\min(u_i + 2 |a_{dec}| \\Delta d_{i-1},\\; u^{acc}_{i-1})
+.. math:: u^{acc}_{i+1} = \min(u^{acc}_i + 2 a_{acc} \Delta d_i,\; u_{max,i+1}), \qquad
+          u_{i-1} = \min(u_i + 2 |a_{dec}| \Delta d_{i-1},\; u^{acc}_{i-1})
 
 whose solutions are cumulative minima of cones,
-:math:`u^{acc}_j = 2 a_{acc} d_j + \\min_{k \\le j}(u_{max,k} - 2 a_{acc} d_k)` and
-:math:`u_j = \\min(u^{acc}_j, B_j)` with the backward envelope
-:math:`B_j = \\min_{k \\ge j}(u_{max,k} + 2|a_{dec}| d_k) - 2|a_{dec}| d_j`. These vectorise,
+:math:`u^{acc}_j = 2 a_{acc} d_j + \min_{k \le j}(u_{max,k} - 2 a_{acc} d_k)` and
+:math:`u_j = \min(u^{acc}_j, B_j)` with the backward envelope
+:math:`B_j = \min_{k \ge j}(u_{max,k} + 2|a_{dec}| d_k) - 2|a_{dec}| d_j`. These vectorise,
 and every term except the measured speed's own cone is independent of the bus's state.
 """
 from __future__ import annotations
@@ -56,12 +56,12 @@ class PredictionTables:
 
 
 def envelope_speed_sq(route: Route, params: BusParams) -> np.ndarray:
-    """Squared maximum-velocity envelope, eqs. (2)-(4) [m^2/s^2].
+    r"""Squared maximum-velocity envelope, eqs. (2)-(4) [m^2/s^2].
 
-    .. math:: v_{max,i} = \\min(v_{leg,i}, \\sqrt{a_{y,max}/|c_i|}, v_{stop,i})
+    .. math:: v_{max,i} = \min(v_{leg,i}, \sqrt{a_{y,max}/|c_i|}, v_{stop,i})
     """
     curv = np.abs(route.curvature_per_m)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):  # c = 0 or subnormal: no corner limit
         u_curv = np.where(curv > 0, params.lateral_accel_limit_mps2 / curv, np.inf)
     umax = np.minimum(route.speed_limit_mps ** 2, u_curv)
     return np.where(route.is_stop, 0.0, umax)

@@ -66,8 +66,15 @@ def test_vectorised_equals_the_loop(state, mass):
     np.testing.assert_allclose(prof.speed_mps, v_ref, rtol=1e-9, atol=1e-9)
     got = ecp.remaining_energy_j(prof, mass, P)
     assert got == pytest.approx(ref, rel=1e-9, abs=1e-6)
-    online = ecp.OnlineECP(route, P, initial_mass_kg=mass)
+    online = ecp.OnlineECP(route, P, initial_mass_kg=mass)  # compiled kernel (LossMap)
+    assert online._kernel_loss is not None
     assert online.remaining_energy_j(index, speed, mass) == pytest.approx(ref, rel=1e-9, abs=1e-6)
+    # any other loss callable takes the numpy path; same answer as the loop with that loss
+    p_fn = ecp.BusParams(loss=ecp.drive_line_loss_w)
+    ref_fn, _ = remaining_energy_loop_j(route, index, speed, mass, p_fn)
+    online_fn = ecp.OnlineECP(route, p_fn, initial_mass_kg=mass)
+    assert online_fn._kernel_loss is None
+    assert online_fn.remaining_energy_j(index, speed, mass) == pytest.approx(ref_fn, rel=1e-9, abs=1e-6)
 
 
 @settings(max_examples=100, deadline=None)

@@ -1,0 +1,110 @@
+"""Speed of the on-line ECP against a per-point Python loop, measured in the same run.
+
+A 1,285-point, 8.725 km route with two intermediate stops and 30-60 km/h limits; 100 buses
+at different positions along it, each with its own OnlineECP, stepped together as a
+co-simulation steps them. Prints JSON: median microseconds per ``OnlineECP.update`` (map
+matching included) and per ``predict_velocity`` + ``remaining_energy_j``, the median of the
+straightforward loop of eqs. (5)-(13) on the same states, the ratios, and the largest
+relative difference between the three results.
+
+    python benchmarks/ecp_update.py [--buses 100] [--steps 200] [--loop-samples 100]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import ecp  # noqa: E402
+from ecp.reference import remaining_energy_loop_j  # noqa: E402
+from ecp.synthetic import Slowdown, drive_trace, paper_like_route  # noqa: E402
+
+TARGET_UPDATE_US = 10.0
+TARGET_SPEEDUP = 100.0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--buses", type=int, default=100)
+    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--loop-samples", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args(argv)
+    rng = np.random.default_rng(args.seed)
+    route = paper_like_route()
+    params = ecp.BusParams()
+
+    traces, buses = [], []
+    for b in range(args.buses):
+        slow = [Slowdown(float(s), float(s) + 80.0, float(rng.uniform(2.0, 6.0)))
+                for s in rng.uniform(300.0, 8000.0, 2)]
+        trace = drive_trace(route, params, mass_kg=float(rng.uniform(13000, 18000)),
+                            slowdowns=slow, seed=int(rng.integers(1 << 31)))
+        cols = trace[["time_s", "lon_deg", "lat_deg", "speed_mps", "voltage_v", "current_a",
+                      "mass_ecas_kg", "standstill", "kneeling", "pedal_pressed"]]
+        rows = [tuple(r) for r in cols.itertuples(index=False)]
+        start = int(rng.integers(0, max(1, len(rows) - args.steps)))
+        o = ecp.OnlineECP(route, params)
+        for r in rows[:start]:  # bring each bus to its own position, untimed
+            o.update(*r)
+        traces.append(rows[start:start + args.steps])
+        buses.append(o)
+
+    update_ns = []
+    states = []
+    for k in range(args.steps):
+        for o, rows in zip(buses, traces):
+            if k >= len(rows):
+                continue
+            r = rows[k]
+            t0 = time.perf_counter_ns()
+            est = o.update(*r)
+            update_ns.append(time.perf_counter_ns() - t0)
+            states.append((est.point_index, est.speed_mps, est.mass_kg, est.energy_remaining_j))
+
+    pick = rng.choice(len(states), size=min(args.loop_samples, len(states)), replace=False)
+    api_ns, loop_ns, rel = [], [], []
+    for s in pick:
+        index, speed, mass, fast = states[s]
+        t0 = time.perf_counter_ns()
+        api = ecp.remaining_energy_j(ecp.predict_velocity(route, index, speed, params), mass, params)
+        api_ns.append(time.perf_counter_ns() - t0)
+        t0 = time.perf_counter_ns()
+        loop, _ = remaining_energy_loop_j(route, index, speed, mass, params)
+        loop_ns.append(time.perf_counter_ns() - t0)
+        scale = max(abs(loop), 1.0)
+        rel.append(max(abs(api - loop), abs(fast - loop)) / scale)
+
+    upd = float(np.median(update_ns)) / 1e3
+    api = float(np.median(api_ns)) / 1e3
+    loop = float(np.median(loop_ns)) / 1e3
+    out = {
+        "benchmark": "ecp_update",
+        "route_points": route.n_points, "route_length_m": round(route.length_m, 3),
+        "buses": args.buses, "updates_timed": len(update_ns), "seed": args.seed,
+        "update_median_us": round(upd, 2),
+        "update_p90_us": round(float(np.percentile(update_ns, 90)) / 1e3, 2),
+        "predict_plus_energy_median_us": round(api, 2),
+        "loop_median_us": round(loop, 1),
+        "speedup_update_vs_loop": round(loop / upd, 1),
+        "speedup_predict_vs_loop": round(loop / api, 1),
+        "max_rel_diff_vs_loop": float(max(rel)),
+        "target_update_us": TARGET_UPDATE_US, "target_speedup": TARGET_SPEEDUP,
+        "meets_update_target": upd <= TARGET_UPDATE_US,
+        "meets_speedup_target": loop / upd >= TARGET_SPEEDUP,
+        "meets_equality_target": max(rel) <= 1e-9,
+        "python": platform.python_version(), "numpy": np.__version__,
+    }
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,109 @@
+"""Compiled per-step kernels of the on-line ECP (numba).
+
+An update touches a handful of route points; at that size numpy's per-call overhead, not
+arithmetic, is the cost (some 40 calls of about 0.5 us each). These kernels do the same work
+in one compiled pass each. They compute exactly what :mod:`ecp.matching`,
+:mod:`ecp.velocity` and :mod:`ecp.energy` define (tests hold them to the reference loop to
+1e-9); the numpy functions remain the reference API and the path for loss models that are
+not a :class:`ecp.loss.LossMap`.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def track(x0, y0, dx, dy, length, inv_len2, d0, s_min, s_max, x, y, s_pred, weight):
+    """Best segment for a fix among those starting within [s_min, s_max] (plus the one that
+    contains s_min): returns (segment, squared distance, foot distance).
+
+    Cost: l^2 + ((s - s_pred) * weight)^2 over segments whose foot point s >= s_min; (-1, inf,
+    nan) when none qualifies.
+    """
+    lo = max(np.searchsorted(d0, s_min, side="right") - 1, 0)
+    hi = min(np.searchsorted(d0, s_max, side="right"), d0.size)
+    best_k = -1
+    best_cost = np.inf
+    best_l2 = np.inf
+    best_s = np.nan
+    for k in range(lo, hi):
+        rx = x - x0[k]
+        ry = y - y0[k]
+        t = (rx * dx[k] + ry * dy[k]) * inv_len2[k]
+        if t < 0.0:
+            t = 0.0
+        elif t > 1.0:
+            t = 1.0
+        ex = rx - t * dx[k]
+        ey = ry - t * dy[k]
+        l2 = ex * ex + ey * ey
+        s = d0[k] + t * length[k]
+        if s < s_min:
+            continue
+        w = (s - s_pred) * weight
+        cost = l2 + w * w
+        if cost < best_cost:
+            best_cost = cost
+            best_k = k
+            best_l2 = l2
+            best_s = s
+    return best_k, best_l2, best_s
+
+
+@njit(cache=True, nogil=True)
+def loss_map(cells, v0, sv, smax, f0, sf, tmax, nf1, speed, force):
+    """Bilinear loss-map lookup, identical to :meth:`ecp.loss.LossMap.scalar`."""
+    s = (speed - v0) * sv
+    t = (force - f0) * sf
+    s = min(max(s, 0.0), smax)
+    t = min(max(t, 0.0), tmax)
+    i = int(s)
+    j = int(t)
+    s -= i
+    t -= j
+    c = i * nf1 + j
+    return cells[c, 0] + t * cells[c, 1] + s * (cells[c, 2] + t * cells[c, 3])
+
+
+@njit(cache=True, nogil=True)
+def remaining_energy(d, seg_len, q, backward, forward, triangle, roll, suffix, a2, index,
+                     speed, meff, aero, aux, cells, v0, sv, smax, f0, sf, tmax, nf1):
+    """E_remaining [J] from point ``index`` at ``speed``: the state-dependent head of the
+    profile, point by point until it merges with the state-free profile, plus the
+    precomputed suffix sum of the state-free profile's segment energies (see
+    :meth:`ecp.online.OnlineECP.remaining_energy_j`)."""
+    n = d.size
+    if index >= n - 1:
+        return 0.0
+    v2 = speed * speed
+    d_i = d[index]
+    low_cone = min(v2, forward[index])
+    run_min = np.inf
+    v_prev = speed
+    energy = 0.0
+    for j in range(index + 1, n):
+        if q[j] < run_min:
+            run_min = q[j]
+        base = a2 * (d[j] - d_i)
+        env = min(a2 * d[j] + run_min, backward[j])
+        u = min(v2 + base, env)
+        if u < 0.0:
+            u = 0.0
+        v = math.sqrt(u)
+        k = j - 1
+        dd = seg_len[k]
+        vsum = v_prev + v
+        dt = 2.0 * dd / vsum if vsum > 1e-12 else 2.0 * dd / 1e-12
+        if triangle[k] < dt:
+            dt = triangle[k]
+        vs = dd / dt
+        force = meff * ((v - v_prev) / dt) + aero * vs * vs + roll[k]
+        loss = loss_map(cells, v0, sv, smax, f0, sf, tmax, nf1, vs, force)
+        energy += force * dd + (loss + aux) * dt
+        if low_cone + base >= env:
+            return energy + suffix[j]
+        v_prev = v
+    return energy
