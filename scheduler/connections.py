@@ -29,15 +29,17 @@ class TripArrays:
     energy_j: np.ndarray
     pullout_time_s: np.ndarray
     pullout_energy_j: np.ndarray
+    arrival_buffer_j: float = 0.0
 
     @classmethod
-    def build(cls, instance: Instance, energy_j: np.ndarray) -> "TripArrays":
+    def build(cls, instance: Instance, energy_j: np.ndarray, arrival_buffer_soc: float = 0.0) -> "TripArrays":
         tt, dh = instance.timetable, instance.deadheads
         orig = np.array([dh.idx(t.origin) for t in tt.trips])
         dest = np.array([dh.idx(t.destination) for t in tt.trips])
         depot = dh.idx(instance.fleet.depot)
         return cls(tt.column("departure_s").astype(float), tt.column("arrival_s").astype(float), orig, dest,
-                   np.asarray(energy_j, dtype=float), dh.time_s[depot, orig], dh.energy_j[depot, orig])
+                   np.asarray(energy_j, dtype=float), dh.time_s[depot, orig], dh.energy_j[depot, orig],
+                   arrival_buffer_soc * instance.fleet.battery.capacity_j)
 
 
 def charger_by_location(instance: Instance) -> np.ndarray:
@@ -100,9 +102,9 @@ def all_arcs(instance: Instance, ta: TripArrays, min_charge_s: float, max_gap_s:
 
 
 def start_energy_lower_bound(instance: Instance, ta: TripArrays) -> np.ndarray:
-    """Least energy a bus may hold when starting each trip: reserve, and arrival above soc_min [J]."""
+    """Least energy a bus may hold when starting each trip: reserve, and arrival above soc_min + buffer [J]."""
     b = instance.fleet.battery
-    return np.maximum(b.reserve_soc * b.capacity_j, ta.energy_j + b.soc_min * b.capacity_j)
+    return np.maximum(b.reserve_soc * b.capacity_j, ta.energy_j + b.soc_min * b.capacity_j + ta.arrival_buffer_j)
 
 
 def simulate_block(instance: Instance, ta: TripArrays, trips: list[int], charge_s: list[float] | None = None,

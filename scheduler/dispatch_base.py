@@ -126,8 +126,20 @@ class BaseDispatcher:
     def _stop(self, o: BusObservation) -> list[Command]:
         return [StopCharging(o.bus_id)] if o.state == BusState.CHARGING else []
 
+    def _on_stranded(self, bus: str, now: float) -> list[Command]:
+        """A stranded bus's queued trips are cancelled when they fall due (subclasses may hand them over)."""
+        q = self.queue[bus]
+        cmds = []
+        while q and (self.status[q[0]] != "pending" or self.instance.timetable.trip(q[0]).departure_s <= now):
+            tid = q.pop(0)
+            if self.status[tid] == "pending":
+                cmds.append(CancelTrip(tid, f"{bus} stranded"))
+        return cmds
+
     def _drive(self, bus: str, now: float) -> list[Command]:
         o = self.obs[bus]
+        if o.state == BusState.STRANDED:
+            return self._on_stranded(bus, now)
         if o.state not in (BusState.IDLE, BusState.CHARGING):
             return []
         loc = o.location
@@ -153,7 +165,8 @@ class BaseDispatcher:
         if cid is not None and key not in self.charge_done:
             cloc = self.instance.charger(cid).location
             if loc != cloc:
-                if now + self.dh_time(loc, cloc) + self.min_charge_s + self.dh_time(cloc, trip.origin) <= trip.departure_s:
+                # any charging time left is worth the detour: the plan already paid its deadhead energy
+                if now + self.dh_time(loc, cloc) + self.dh_time(cloc, trip.origin) + self.step_s < trip.departure_s:
                     return self._stop(o) + [self._move(bus, cloc)]
                 self.charge_done.add(key)
             elif now < trip.departure_s - self.dh_time(cloc, trip.origin) - self.step_s and o.soc < smax - 1e-3:

@@ -4,7 +4,7 @@ Sets: trips i in I; time-feasible connections a = (i -> j) in A (see ``scheduler
 A_c the connections with a charging opportunity (charger c(a), window W_a = [ws_a, we_a]).
 Data: E_i planned trip energy (ECP empty road x safety margin), D0_a direct deadhead energy,
 Dc_a deadhead energy when charging (via the depot for option B), D1_a deadhead energy before the
-charger, r_a = P*eta charge rate, cap_a = min(soc_max, s_th)*C, L_i = max(reserve*C, E_i + soc_min*C),
+charger, r_a = P*eta charge rate, cap_a = min(soc_max, s_th)*C, L_i = max(reserve*C, E_i + (soc_min + buffer)*C),
 P_i = initial_soc*C - dh_energy(depot, orig_i), M = 2C.
 
 Variables: x_a in {0,1} (connection used), s_i in {0,1} (block starts with i, i.e. a bus pulls out),
@@ -64,7 +64,7 @@ def solve_milp(instance: Instance, config: StaticPlanConfig = StaticPlanConfig()
     C = b.capacity_j / u
     M = 2.0 * C
     energy_j = planning_energy(instance, config.safety_margin)
-    ta = TripArrays.build(instance, energy_j)
+    ta = TripArrays.build(instance, energy_j, config.arrival_buffer_soc)
     energy = energy_j / u
     n = len(energy)
     lb = start_energy_lower_bound(instance, ta) / u
@@ -163,4 +163,4 @@ def solve_milp(instance: Instance, config: StaticPlanConfig = StaticPlanConfig()
                                           start, start + q / float(arcs["charge_rate_w"][a]), q))
     status = "optimal" if res.status == 0 else "time_limit"
     return Plan(tuple(blocks), tuple(slots), "milp", status, time.perf_counter() - t0,
-                fleet_lower_bound(instance, energy), config.safety_margin, float(res.fun))
+                fleet_lower_bound(instance, energy_j), config.safety_margin, float(res.fun), config.arrival_buffer_soc)

@@ -17,10 +17,12 @@ class StaticPlanConfig:
 
     safety_margin multiplies the ECP empty-road energy of every trip; milp_max_trips is the largest
     instance handed to the MILP (the heuristic takes larger ones); max_gap_s drops connections with
-    longer idle gaps from the MILP to keep it sparse (None keeps all).
+    longer idle gaps from the MILP to keep it sparse (None keeps all); arrival_buffer_soc is the SOC
+    above soc_min every trip must end with (covers execution lags of a few time steps).
     """
 
     safety_margin: float = 1.15
+    arrival_buffer_soc: float = 0.03
     min_charge_s: float = 300.0
     milp_max_trips: int = 120
     milp_time_limit_s: float = 30.0
@@ -75,6 +77,7 @@ class Plan:
     lower_bound: FleetLowerBound
     safety_margin: float
     objective: float
+    arrival_buffer_soc: float = 0.0
 
     @property
     def fleet_size(self) -> int:
@@ -91,7 +94,7 @@ def planning_energy(instance: Instance, safety_margin: float) -> np.ndarray:
 def check_plan(plan: Plan, instance: Instance, min_charge_s: float = 0.0) -> list[str]:
     """All violations of a plan: coverage, double booking, energy/reserve, charger capacity."""
     tt = instance.timetable
-    ta = TripArrays.build(instance, planning_energy(instance, plan.safety_margin))
+    ta = TripArrays.build(instance, planning_energy(instance, plan.safety_margin), plan.arrival_buffer_soc)
     problems: list[str] = []
     seen = [tid for b in plan.blocks for tid in b.trip_ids]
     if sorted(seen) != sorted(t.trip_id for t in tt.trips):

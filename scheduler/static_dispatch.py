@@ -7,6 +7,7 @@ Policy, as in practice without on-line predictions:
 * charging happens only in the planned slots (to soc_max, until the bus must leave);
 * a late bus delays its next trip (it starts as soon as it reaches the origin; more than
   ``max_delay_s`` late -> cancelled);
+* a stranded bus hands the rest of its block to the nearest idle spare, else its trips are cancelled;
 * a bus standing at the origin at departure time with ``soc < reserve_soc`` does not start: it goes
   to the nearest charger and charges to soc_max, after which it joins the spare pool; the rest of its
   block is handed to the nearest idle spare (pool bus), which is called to the origin (the trip departs
@@ -81,6 +82,19 @@ class StaticDispatcher(BaseDispatcher):
             need = 0.0 if nxt is None else nxt.planned_energy_j / b.capacity_j
             self.charge_request[bus] = (cid, min(b.soc_max, b.reserve_soc + need + 0.05))
         return cmds
+
+    def _on_stranded(self, bus: str, now_s: float) -> list[Command]:
+        rest = [t for t in self.queue[bus] if self.status[t] == "pending"]
+        if rest:
+            spare = self._pick_spare(self.instance.timetable.trip(rest[0]).origin)
+            if spare is not None:
+                self.pool.remove(spare)
+                self.queue[spare], self.queue[bus] = rest, []
+                for t in rest:
+                    if (bus, t) in self.charge_before:
+                        self.charge_before[(spare, t)] = self.charge_before.pop((bus, t))
+                return []
+        return super()._on_stranded(bus, now_s)
 
     def _pick_spare(self, origin: str) -> str | None:
         idle = [s for s in self.pool if self.obs.get(s) is not None and self.obs[s].state == BusState.IDLE]
