@@ -69,21 +69,22 @@ def loss_map(cells, v0, sv, smax, f0, sf, tmax, nf1, speed, force):
 
 
 @njit(cache=True, nogil=True)
-def remaining_energy(d, seg_len, q, backward, forward, triangle, roll, suffix, a2, index,
-                     speed, meff, aero, aux, cells, v0, sv, smax, f0, sf, tmax, nf1):
-    """E_remaining [J] from point ``index`` at ``speed``: the state-dependent head of the
-    profile, point by point until it merges with the state-free profile, plus the
-    precomputed suffix sum of the state-free profile's segment energies (see
-    :meth:`ecp.online.OnlineECP.remaining_energy_j`)."""
+def remaining_energy(d, seg_len, q, backward, forward, triangle, roll, suffix, suffix_time,
+                     a2, index, speed, meff, aero, aux, cells, v0, sv, smax, f0, sf, tmax, nf1):
+    """(E_remaining [J], remaining time [s]) from point ``index`` at ``speed``: the
+    state-dependent head of the profile, point by point until it merges with the state-free
+    profile, plus the precomputed suffix sums of the state-free profile's segment energies and
+    times (see :meth:`ecp.online.OnlineECP.remaining_energy_j`)."""
     n = d.size
     if index >= n - 1:
-        return 0.0
+        return 0.0, 0.0
     v2 = speed * speed
     d_i = d[index]
     low_cone = min(v2, forward[index])
     run_min = np.inf
     v_prev = speed
     energy = 0.0
+    time = 0.0
     for j in range(index + 1, n):
         if q[j] < run_min:
             run_min = q[j]
@@ -103,7 +104,8 @@ def remaining_energy(d, seg_len, q, backward, forward, triangle, roll, suffix, a
         force = meff * ((v - v_prev) / dt) + aero * vs * vs + roll[k]
         loss = loss_map(cells, v0, sv, smax, f0, sf, tmax, nf1, vs, force)
         energy += force * dd + (loss + aux) * dt
+        time += dt
         if low_cone + base >= env:
-            return energy + suffix[j]
+            return energy + suffix[j], time + suffix_time[j]
         v_prev = v
-    return energy
+    return energy, time

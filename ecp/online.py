@@ -8,7 +8,7 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
-from .energy import _TINY_MPS, segment_energy_j, triangle_time_s
+from .energy import _TINY_MPS, segment_energy_j, segment_kinematics, triangle_time_s
 from . import _kernels
 from .errors import InputError
 from .loss import LossMap
@@ -44,6 +44,7 @@ class ECPEstimate(NamedTuple):
     energy_consumed_j: float   #: eq. (14)
     energy_remaining_j: float  #: eq. (13)
     energy_trip_j: float       #: eq. (15)
+    time_remaining_s: float    #: predicted time to the end of the route, eq. (8), no dwell
     flag_bits: int             #: ECPFlag bits
 
 
@@ -96,6 +97,9 @@ class OnlineECP:
                              if isinstance(loss, LossMap) else None)
         self._triangle_s = triangle_time_s(self.tables.seg_len_m, params.accel_limit_mps2,
                                            params.decel_limit_mps2)
+        _, _, free_dt = segment_kinematics(self.tables.d_m, self._free_speed,
+                                           params.accel_limit_mps2, params.decel_limit_mps2)
+        self._suffix_time = np.concatenate([np.cumsum(free_dt[::-1])[::-1], [0.0]])
         self._suffix_cache: "OrderedDict[float, tuple]" = OrderedDict()
         self._mass: Optional[float] = initial_mass_kg
         self._mass_registered = False
@@ -190,10 +194,10 @@ class OnlineECP:
                 if to_go <= _ARRIVED_M or (standstill and to_go <= _ARRIVED_STANDING_M):
                     self._index = self.route.n_points - 1
 
-        remaining = self.remaining_energy_j(self._index, self._speed, self._mass)
+        remaining, time_left = self.remaining(self._index, self._speed, self._mass)
         self.last = ECPEstimate(time_s, self._index, self._distance - float(self.route.distance_m[0]),
                                 offset, self._speed, self._mass, self._energy_j, remaining,
-                                self._energy_j + remaining, int(flags))
+                                self._energy_j + remaining, time_left, int(flags))
         return self.last
 
     # ------------------------------------------------------------------ outputs
@@ -207,20 +211,24 @@ class OnlineECP:
         Equal to ``remaining_energy_j(predict_velocity(...), mass_kg)`` (to rounding), but
         evaluates only the points where the profile depends on the bus's state.
         """
+        return self.remaining(index, speed_mps, mass_kg)[0]
+
+    def remaining(self, index: int, speed_mps: float, mass_kg: float) -> tuple[float, float]:
+        """(E_remaining [J], predicted time to the end [s]) from a point, speed and mass."""
         t = self.tables
         if index >= t.d_m.size - 1:
-            return 0.0
+            return 0.0, 0.0
         suffix, roll_n = self._mass_terms(mass_kg)
         p = self.params
         if self._kernel_loss is not None:
             return _kernels.remaining_energy(
                 t.d_m, t.seg_len_m, t.q_m2ps2, t.backward_m2ps2, t.forward_m2ps2,
-                self._triangle_s, roll_n, suffix, t.accel2_mps2, int(index), float(speed_mps),
-                p.effective_mass_factor * mass_kg, p.aero_coef_kg_per_m, p.aux_power_w,
-                *self._kernel_loss)
+                self._triangle_s, roll_n, suffix, self._suffix_time, t.accel2_mps2, int(index),
+                float(speed_mps), p.effective_mass_factor * mass_kg, p.aero_coef_kg_per_m,
+                p.aux_power_w, *self._kernel_loss)
         return self._remaining_numpy(index, speed_mps, mass_kg, suffix, roll_n)
 
-    def _remaining_numpy(self, index, speed_mps, mass_kg, suffix, roll_n) -> float:
+    def _remaining_numpy(self, index, speed_mps, mass_kg, suffix, roll_n) -> tuple[float, float]:
         """The same with numpy, for any loss callable."""
         t = self.tables
         stop = int(t.next_stop[index])
@@ -251,9 +259,9 @@ class OnlineECP:
         vs = dd / dt
         force = (p.effective_mass_factor * mass_kg) * ((v1 - v0) / dt) \
             + p.aero_coef_kg_per_m * vs * vs + roll_n[index:j]
-        head = float(np.dot(force, dd) + np.dot(p.loss(vs, force), dt)) \
-            + p.aux_power_w * float(dt.sum())
-        return head + float(suffix[j])
+        dt_sum = float(dt.sum())
+        head = float(np.dot(force, dd) + np.dot(p.loss(vs, force), dt)) + p.aux_power_w * dt_sum
+        return head + float(suffix[j]), dt_sum + float(self._suffix_time[j])
 
     def _mass_terms(self, mass_kg: float):
         """Suffix sums of the state-free profile's segment energies, and the per-segment

@@ -60,8 +60,11 @@ def test_online_equals_the_full_profile_prediction(route):
     o = ecp.OnlineECP(route, P, initial_mass_kg=16000.0)
     for index, speed in [(0, 0.0), (10, 5.0), (400, 13.0), (423, 1.0), (424, 0.0), (700, 20.0),
                          (1283, 0.5)]:
-        full = ecp.remaining_energy_j(ecp.predict_velocity(route, index, speed, P), 16000.0, P)
-        assert o.remaining_energy_j(index, speed, 16000.0) == pytest.approx(full, rel=1e-9, abs=1e-6)
+        prof = ecp.predict_velocity(route, index, speed, P)
+        full = ecp.remaining_energy_j(prof, 16000.0, P)
+        energy, time_left = o.remaining(index, speed, 16000.0)
+        assert energy == pytest.approx(full, rel=1e-9, abs=1e-6)
+        assert time_left == pytest.approx(prof.time_s[-1], rel=1e-9, abs=1e-9)  # eq. (8)
 
 
 def test_paper_fig7_behaviour(route):

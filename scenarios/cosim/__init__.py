@@ -1,0 +1,1 @@
+"""The SUMO co-simulation: buses in traffic, each with its own on-line ECP."""

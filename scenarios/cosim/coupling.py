@@ -1,0 +1,253 @@
+"""The one module that talks to SUMO (libsumo). It owns the simulation clock.
+
+Everything it hands on is in SI units and plain numpy arrays: positions in the net's
+projected x/y [m], speeds [m/s], accelerations [m/s^2], slopes as grades [-] (SUMO reports
+degrees), distances along lanes [m]. Every libsumo error becomes a :class:`SumoError` with a
+one-line message, and nothing else in the project imports libsumo.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from ecp.errors import InputError
+
+try:
+    import sumo as _sumo_pkg
+    _SUMO_HOME = Path(_sumo_pkg.SUMO_HOME)
+except ImportError:  # pragma: no cover - eclipse-sumo is a hard dependency
+    _SUMO_HOME = Path(os.environ.get("SUMO_HOME", ""))
+
+# SUMO's C++ core looks up proj.db through these at start-up.
+os.environ.setdefault("PROJ_DATA", str(_SUMO_HOME / "data" / "proj"))
+os.environ.setdefault("PROJ_LIB", str(_SUMO_HOME / "data" / "proj"))
+
+import libsumo  # noqa: E402
+
+_VARS = (libsumo.VAR_SPEED, libsumo.VAR_ACCELERATION, libsumo.VAR_POSITION, libsumo.VAR_SLOPE,
+         libsumo.VAR_ROUTE_INDEX, libsumo.VAR_LANEPOSITION, libsumo.VAR_STOPSTATE)
+_STOPPED, _AT_BUS_STOP = 1, 16  # bits of VAR_STOPSTATE
+
+#: The 12 m battery-electric city bus as SUMO drives it. accel/decel are the comfortable limits
+#: of a city bus with standing passengers (about 1.0 and 1.3 m/s^2); sigma adds the driver's
+#: imperfection; maxSpeed 80 km/h.
+BUS_VTYPE = ('<vType id="ebus" vClass="bus" length="12.00" width="2.55" minGap="2.50" '
+             'accel="1.0" decel="1.3" emergencyDecel="5.0" maxSpeed="22.22" sigma="0.3" '
+             'tau="1.2" speedFactor="1.0" speedDev="0.05" guiShape="bus"/>')
+
+
+class SumoError(InputError):
+    """SUMO refused an input or failed while running: one line, naming what failed."""
+
+
+@dataclass(frozen=True)
+class BusStates:
+    """State of the tracked buses after a step, arrays (n,) in the order of ``vehicle_ids``."""
+
+    vehicle_ids: tuple[str, ...]
+    speed_mps: np.ndarray
+    accel_mps2: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+    grade: np.ndarray
+    route_index: np.ndarray
+    lane_pos_m: np.ndarray
+    stopped_at_bus_stop: np.ndarray
+
+
+@dataclass(frozen=True)
+class StepEvents:
+    """What happened to the tracked buses and the traffic in the last step."""
+
+    arrived: tuple[str, ...]         #: tracked buses that left the simulation (route end or removal)
+    teleported: tuple[str, ...]      #: tracked buses that started a teleport
+    stop_arrivals: tuple[tuple[str, str], ...]  #: (vehicle, busStop id) of buses that just stopped
+    teleports_total: int             #: all vehicles, since the start
+    collisions_total: int            #: all vehicles, since the start
+
+
+def sumo_binary(name: str = "sumo") -> Path:
+    """Path of a SUMO binary (sumo, netconvert, duarouter) from the eclipse-sumo wheel."""
+    path = _SUMO_HOME / "bin" / name
+    if not path.exists():
+        raise SumoError(f"SUMO binary {name!r} not found under {_SUMO_HOME / 'bin'}")
+    return path
+
+
+class SumoSession:
+    """One running SUMO simulation (libsumo: one per process).
+
+    Parameters
+    ----------
+    net_file, additional_files, route_files : SUMO inputs.
+    step_length_s : simulation step [s].
+    begin_s, end_s : simulated period [s after midnight].
+    seed : SUMO's random seed (driver imperfection, insertion).
+    log_file : where SUMO's warnings go (kept out of the console).
+    """
+
+    def __init__(self, net_file, additional_files: Sequence, route_files: Sequence, *,
+                 step_length_s: float, begin_s: float, end_s: float, seed: int,
+                 log_file=None) -> None:
+        for f in [net_file, *additional_files, *route_files]:
+            if not Path(f).is_file():
+                raise SumoError(f"{f}: SUMO input file not found")
+        args = [str(sumo_binary()), "-n", str(net_file),
+                "--step-length", repr(float(step_length_s)),
+                "--begin", repr(float(begin_s)), "--end", repr(float(end_s)),
+                "--seed", str(int(seed)), "--no-step-log", "true",
+                "--time-to-teleport", "300", "--collision.action", "warn",
+                "--ignore-route-errors", "true", "--duration-log.disable", "true"]
+        if additional_files:
+            args += ["-a", ",".join(map(str, additional_files))]
+        if route_files:
+            args += ["-r", ",".join(map(str, route_files))]
+        if log_file is not None:
+            args += ["--log", str(log_file), "--no-warnings", "false"]
+        else:
+            args += ["--no-warnings", "true"]
+        self.step_length_s = float(step_length_s)
+        self._tracked: list[str] = []
+        self._tracked_set: set[str] = set()
+        self._stopped: dict[str, bool] = {}
+        try:
+            libsumo.start(args)
+        except libsumo.TraCIException as exc:
+            raise SumoError(f"SUMO failed to start on {net_file}: {_first_line(exc)}") from None
+        self.open = True
+
+    # ---------------------------------------------------------------- clock
+    @property
+    def time_s(self) -> float:
+        return float(libsumo.simulation.getTime())
+
+    def step(self) -> tuple[BusStates, StepEvents]:
+        """Advance one step; return the tracked buses' states and the step's events."""
+        try:
+            libsumo.simulationStep()
+            results = libsumo.vehicle.getAllSubscriptionResults()
+            arrived_all = libsumo.simulation.getArrivedIDList()
+            teleported_all = libsumo.simulation.getStartingTeleportIDList()
+            teleports = libsumo.simulation.getStartingTeleportNumber()
+            collisions = libsumo.simulation.getCollidingVehiclesNumber()
+        except libsumo.TraCIException as exc:
+            raise SumoError(f"SUMO failed at t={self.time_s:.1f} s: {_first_line(exc)}") from None
+        arrived = tuple(v for v in arrived_all if v in self._tracked_set)
+        for v in arrived:
+            self._untrack(v)
+        teleported = tuple(v for v in teleported_all if v in self._tracked_set)
+        ids = tuple(v for v in self._tracked if v in results)
+        n = len(ids)
+        speed = np.empty(n)
+        accel = np.empty(n)
+        x = np.empty(n)
+        y = np.empty(n)
+        slope = np.empty(n)
+        ridx = np.empty(n, dtype=np.int64)
+        lpos = np.empty(n)
+        at_stop = np.zeros(n, dtype=bool)
+        arrivals = []
+        for k, v in enumerate(ids):
+            r = results[v]
+            speed[k] = r[libsumo.VAR_SPEED]
+            accel[k] = r[libsumo.VAR_ACCELERATION]
+            x[k], y[k] = r[libsumo.VAR_POSITION]
+            slope[k] = r[libsumo.VAR_SLOPE]
+            ridx[k] = r[libsumo.VAR_ROUTE_INDEX]
+            lpos[k] = r[libsumo.VAR_LANEPOSITION]
+            st = r[libsumo.VAR_STOPSTATE]
+            now = bool(st & _STOPPED) and bool(st & _AT_BUS_STOP)
+            at_stop[k] = now
+            if now and not self._stopped.get(v, False):
+                arrivals.append((v, self._current_stop(v)))
+            self._stopped[v] = now
+        states = BusStates(ids, np.maximum(speed, 0.0), accel, x, y, np.tan(np.radians(slope)),
+                           ridx, lpos, at_stop)
+        events = StepEvents(arrived, teleported, tuple(arrivals), int(teleports), int(collisions))
+        return states, events
+
+    # ---------------------------------------------------------------- buses
+    def add_bus(self, vehicle_id: str, route_id: str, *, depart_pos_m: float,
+                arrival_pos_m: float, type_id: str = "ebus") -> None:
+        """Insert a bus now on a route defined in the route files, and track it."""
+        try:
+            libsumo.vehicle.add(vehicle_id, route_id, typeID=type_id, depart="now",
+                                departLane="best", departPos=repr(float(depart_pos_m)),
+                                departSpeed="0", arrivalPos=repr(float(arrival_pos_m)))
+            libsumo.vehicle.subscribe(vehicle_id, _VARS)
+        except libsumo.TraCIException as exc:
+            raise SumoError(f"SUMO refused bus {vehicle_id!r} on route {route_id!r}: "
+                            f"{_first_line(exc)}") from None
+        self._tracked.append(vehicle_id)
+        self._tracked_set.add(vehicle_id)
+        self._stopped[vehicle_id] = False
+
+    def set_current_stop_duration(self, vehicle_id: str, duration_s: float) -> None:
+        """Set how long the bus dwells at the stop where it stands now [s]."""
+        try:
+            libsumo.vehicle.setStopParameter(vehicle_id, 0, "duration", repr(float(duration_s)))
+        except libsumo.TraCIException as exc:
+            raise SumoError(f"SUMO refused a dwell of {duration_s} s for {vehicle_id!r}: "
+                            f"{_first_line(exc)}") from None
+
+    def remove_bus(self, vehicle_id: str) -> None:
+        """Take a bus out of the simulation (e.g. stranded)."""
+        if vehicle_id in self._tracked_set:
+            try:
+                libsumo.vehicle.remove(vehicle_id)
+            except libsumo.TraCIException:
+                pass  # already gone
+            self._untrack(vehicle_id)
+
+    def _current_stop(self, vehicle_id: str) -> str:
+        stops = libsumo.vehicle.getStops(vehicle_id, 1)
+        return stops[0].stoppingPlaceID if stops else ""
+
+    def _untrack(self, vehicle_id: str) -> None:
+        self._tracked.remove(vehicle_id)
+        self._tracked_set.discard(vehicle_id)
+        self._stopped.pop(vehicle_id, None)
+
+    # ---------------------------------------------------------------- traffic
+    def mean_speed_mps(self) -> float:
+        """Mean speed of all vehicles in the network now [m/s] (NaN when empty)."""
+        ids = libsumo.vehicle.getIDList()
+        if not ids:
+            return float("nan")
+        return float(np.mean([libsumo.vehicle.getSpeed(v) for v in ids]))
+
+    def vehicle_count(self) -> int:
+        return int(libsumo.vehicle.getIDCount())
+
+    def pending(self) -> int:
+        """Vehicles still to come (loaded or running): 0 when the demand is exhausted."""
+        return int(libsumo.simulation.getMinExpectedNumber())
+
+    def close(self) -> None:
+        if self.open:
+            try:
+                libsumo.close()
+            finally:
+                self.open = False
+
+    def __enter__(self) -> "SumoSession":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else type(exc).__name__
+
+
+def write_bus_vtype(path) -> Path:
+    """Write the bus vType as a SUMO route file (loaded before the line routes)."""
+    p = Path(path)
+    p.write_text(f'<?xml version="1.0" encoding="UTF-8"?>\n<routes>\n    {BUS_VTYPE}\n</routes>\n')
+    return p
