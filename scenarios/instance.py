@@ -1,0 +1,121 @@
+"""A scenario on a built network -> the scheduler's problem data (:class:`scheduler.model.Instance`).
+
+One job: join what the scenario file says (headways, fleet, chargers, tariff) with what the
+network and the co-simulation know (line terminals and stops; each line's distance, running
+time and the ECP's empty-road trip energy, :class:`LineFacts`). Every line is a round trip
+from its terminal back to it, so a departure is one trip with origin = destination = terminal.
+Depot and chargers must be at a terminal: deadhead legs between different places are not
+available yet, and a scenario asking for them is rejected with a message saying so.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from ecp.errors import InputError
+from scenarios.config import Scenario
+from scheduler.model import (BatterySpec, Charger, DeadheadMatrix, Fleet, Instance, Timetable,
+                             TouTariff)
+from scheduler.timetable import HeadwayBand, LineSpec, timetable_from_headways
+from sumo_nets.build import BuiltNetwork
+
+__all__ = ["LineFacts", "build_instance"]
+
+
+@dataclass(frozen=True)
+class LineFacts:
+    """What the co-simulation measured for one line's round trip on an empty road.
+
+    Attributes
+    ----------
+    distance_m : driven length of the round trip [m], > 0.
+    running_time_s : predicted terminal-to-terminal time [s], > 0.
+    planned_energy_j : the ECP's empty-road trip energy [J], >= 0 (no safety margin).
+    """
+
+    distance_m: float
+    running_time_s: float
+    planned_energy_j: float
+
+    def __post_init__(self) -> None:
+        for name, low_open in (("distance_m", True), ("running_time_s", True), ("planned_energy_j", False)):
+            v = getattr(self, name)
+            ok = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and math.isfinite(v)
+            if not ok or (v <= 0 if low_open else v < 0):
+                raise InputError(f"LineFacts.{name}: must be a finite number {'>' if low_open else '>='} 0, got {v!r}")
+
+
+def build_instance(scenario: Scenario, built: BuiltNetwork, line_facts: Mapping[str, LineFacts]) -> Instance:
+    """The service day of ``scenario`` on ``built``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        From :func:`scenarios.config.load_scenario`.
+    built : BuiltNetwork
+        The network named by ``scenario.meta.network``.
+    line_facts : mapping line id -> LineFacts
+        For every line of the scenario. A line's ``running_time_min`` in the file overrides
+        the measured running time in the timetable; distance and energy always come from here.
+
+    Raises
+    ------
+    InputError
+        A line, depot or charger location unknown to the network, facts missing for a line,
+        or a depot/charger away from the terminal (one line naming the scenario key).
+    """
+    src = scenario.source
+    if built.name != scenario.meta.network:
+        raise InputError(f"{src}: [scenario] network: is {scenario.meta.network!r} but the built network is "
+                         f"{built.name!r}")
+    by_id = {ln.line_id: ln for ln in built.lines}
+    stops = {s.stop_id for ln in built.lines for s in ln.stops}
+    specs, terminals = [], []
+    for i, lc in enumerate(scenario.lines):
+        if lc.line_id not in by_id:
+            raise InputError(f"{src}: [lines[{i}]] id: line {lc.line_id!r} is not in network {built.name!r} "
+                             f"(known: {', '.join(by_id)})")
+        if lc.line_id not in line_facts:
+            raise InputError(f"line_facts: no facts for line {lc.line_id!r} of {src}")
+        facts, term = line_facts[lc.line_id], by_id[lc.line_id].terminal_stop_id
+        bands = tuple(HeadwayBand(b.start_s, b.end_s, b.headway_s) for b in lc.headways)
+        running = lc.running_time_s if lc.running_time_s is not None else facts.running_time_s
+        specs.append(LineSpec(lc.line_id, term, term, bands, running, facts.distance_m, facts.planned_energy_j))
+        terminals.append(term)
+    # timetable_from_headways writes both directions of a line; a loop's direction 1 would
+    # duplicate every departure, so only direction 0 is kept.
+    timetable = Timetable(tuple(t for t in timetable_from_headways(specs).trips if t.direction == 0))
+
+    f = scenario.fleet
+    places = sorted(set(terminals))
+    if f.depot is None and len(places) > 1:
+        raise InputError(f"{src}: [fleet] depot: the lines have several terminals ({', '.join(places)}); "
+                         f"name the depot")
+    depot = places[0] if f.depot is None else f.depot
+    _check_place(src, "[fleet] depot", depot, stops, places, built.name)
+    for i, c in enumerate(scenario.chargers):
+        _check_place(src, f"[chargers[{i}]] location", c.location, stops, places, built.name)
+    fleet = Fleet(f.buses, f.spares, depot, BatterySpec(f.capacity_j, f.soc_min, f.soc_max, f.reserve_soc,
+                                                        f.initial_soc))
+    chargers = tuple(Charger(c.charger_id, c.location, c.power_w, c.points, c.cv_threshold_soc, c.efficiency)
+                     for c in scenario.chargers)
+    zero = np.zeros((1, 1))
+    deadheads = DeadheadMatrix((depot,), zero, zero, zero)
+    tariff = TouTariff(tuple((b.start_s, b.eur_per_kwh) for b in scenario.tariff.bands))
+    try:
+        return Instance(timetable, fleet, chargers, deadheads, tariff, f.min_turnaround_s)
+    except InputError as exc:
+        raise InputError(f"{src}: {exc}") from None
+
+
+def _check_place(src: str, key: str, place: str, stops: set[str], terminals: list[str], network: str) -> None:
+    if place not in stops:
+        raise InputError(f"{src}: {key}: unknown stop {place!r} in network {network!r} "
+                         f"(terminals: {', '.join(terminals)})")
+    if place not in terminals or len(terminals) > 1:
+        raise InputError(f"{src}: {key}: {place!r} is away from the terminal ({', '.join(terminals)}) and no "
+                         f"deadhead data exists yet; put it at the terminal")
