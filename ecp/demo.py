@@ -52,7 +52,7 @@ def run(out: Path, seed: int, mass_kg: float) -> dict:
         "energy_per_km_kwh": round(final / 3.6e6 / (route.length_m / 1000), 3),
         "pe_start_percent": round(100 * abs(float(est["energy_trip_j"].iloc[max(depart, 0)]) - final)
                                   / final, 2),
-        "wape_percent": round(trip_wape_percent(est), 2), "out": str(out),
+        "wape_percent": round(trip_wape_percent(est, route), 2), "out": str(out),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary

@@ -80,9 +80,10 @@ class RouteTracker:
     k = 10 (the along-track term only breaks ties between passes of similar distance), and never further back than ``gps_noise_m`` behind the last match. So a route that
     passes the same street twice, in either direction, or loops back to its start, is
     matched to the pass the bus is on. A fix further than ``off_route_m`` from the window is
-    tried against the whole route (eq. 1): if that finds the route ahead of the bus (it
-    skipped ahead, e.g. after a teleport), the tracker jumps there; otherwise the bus is off
-    its route, the last match is held and :attr:`off_route` is set.
+    tried against the whole route (eq. 1): if that finds the route ahead of the bus for three
+    fixes in a row (it skipped ahead, e.g. after a teleport), the tracker jumps there;
+    otherwise (a GPS outlier, or a bus that left its route) the last match is held and
+    :attr:`off_route` is set.
 
     Parameters
     ----------
@@ -93,6 +94,7 @@ class RouteTracker:
     """
 
     ALONG_TRACK_WEIGHT = 0.1  # 1/k
+    CONFIRM_FIXES = 3
 
     def __init__(self, route: Route, *, gps_noise_m: float = 10.0, off_route_m: float = 40.0,
                  lookahead_m: float = 60.0) -> None:
@@ -108,6 +110,8 @@ class RouteTracker:
         self.last = Match(0, float(route.distance_m[0]), 0.0)
         self.off_route = False
         self.jumped = False
+        self._pending: float | None = None
+        self._pending_count = 0
 
     def match(self, x_m: float, y_m: float, speed_mps: float = 0.0, dt_s: float = 1.0) -> Match:
         """Match one fix; returns the match (the held last match when off the route)."""
@@ -122,13 +126,26 @@ class RouteTracker:
         self.jumped = False
         if k >= 0 and l2 <= self.off_route_m ** 2:
             self.off_route = False
+            self._pending, self._pending_count = None, 0
             self.last = Match(int(k), float(s), math.sqrt(l2))
             return self.last
         best = match_nearest(self.route, x_m, y_m)
-        if best.offset_m <= self.off_route_m and best.distance_m >= s_min:
+        candidate = best.offset_m <= self.off_route_m and best.distance_m >= s_min
+        # A single outlier fix must not move the bus to another pass of the same street: a
+        # jump needs CONFIRM_FIXES consecutive fixes that agree on a place ahead.
+        if candidate and self._pending is not None and \
+                abs(best.distance_m - self._pending) <= self.lookahead_m + 2.0 * max(speed_mps, 0.0) * dt_s:
+            self._pending_count += 1
+        elif candidate:
+            self._pending_count = 1
+        else:
+            self._pending_count = 0
+        self._pending = best.distance_m if candidate else None
+        if self._pending_count >= self.CONFIRM_FIXES:
             self.off_route = False
             self.jumped = True
             self.last = best
+            self._pending, self._pending_count = None, 0
             return best
         self.off_route = True
         return Match(self.last.index, self.last.distance_m, best.offset_m)

@@ -46,3 +46,28 @@ def wape_percent(distance_m, trip_energy_j, final_energy_j: float) -> float:
     if w.sum() <= 0:
         raise InputError("wape_percent: all weights are zero")
     return float(100.0 * np.sum(w * prediction_error(e, final_energy_j)) / np.sum(w))
+
+
+def wape_at_points_percent(points_m, sample_distance_m, trip_energy_j, final_energy_j: float) -> float:
+    """WAPE (17) over route points from predictions sampled in time [%].
+
+    The paper evaluates eq. (17) at the route points. A bus sampled every time step stands
+    still at stops and lights, which would weigh those places by their dwell; here each
+    route point ``d_i`` takes the first prediction made at or beyond it.
+
+    Parameters
+    ----------
+    points_m : (N,) distances of the route points from the trip start [m].
+    sample_distance_m : (n,) travelled distance at each prediction [m], in time order.
+    trip_energy_j : (n,) E_trip at each prediction [J].
+    final_energy_j : the trip's measured energy [J].
+    """
+    d = np.maximum.accumulate(np.asarray(sample_distance_m, float))
+    e = np.asarray(trip_energy_j, float)
+    pts = np.asarray(points_m, float)
+    if d.shape != e.shape or d.size < 1:
+        raise InputError("wape_at_points_percent: sample_distance_m and trip_energy_j must be "
+                         "1-D of equal length >= 1")
+    pts = pts[pts <= d[-1]]
+    k = np.minimum(np.searchsorted(d, pts, side="left"), d.size - 1)
+    return wape_percent(pts, e[k], final_energy_j)

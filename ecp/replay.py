@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 
 from .errors import InputError
-from .metrics import wape_percent
+from .metrics import wape_at_points_percent
 from .online import OnlineECP
 from .params import BusParams
 from .route import Route
@@ -62,8 +62,10 @@ def replay_trace(route: Route, trace: pd.DataFrame, params: BusParams = BusParam
     return pd.DataFrame(rows, columns=rows[0]._fields if rows else None)
 
 
-def trip_wape_percent(estimates: pd.DataFrame) -> float:
-    """WAPE (17) of a replayed trip: its last consumed energy is the trip's measured energy."""
+def trip_wape_percent(estimates: pd.DataFrame, route: Route) -> float:
+    """WAPE (17) of a replayed trip over the route's points; the last consumed energy is the
+    trip's measured energy."""
     final = float(estimates["energy_consumed_j"].iloc[-1])
-    return wape_percent(estimates["distance_m"].to_numpy(), estimates["energy_trip_j"].to_numpy(),
-                        final)
+    return wape_at_points_percent(route.distance_m - route.distance_m[0],
+                                  estimates["distance_m"].to_numpy(),
+                                  estimates["energy_trip_j"].to_numpy(), final)

@@ -29,15 +29,17 @@ os.environ.setdefault("PROJ_LIB", str(_SUMO_HOME / "data" / "proj"))
 import libsumo  # noqa: E402
 
 _VARS = (libsumo.VAR_SPEED, libsumo.VAR_ACCELERATION, libsumo.VAR_POSITION, libsumo.VAR_SLOPE,
-         libsumo.VAR_ROUTE_INDEX, libsumo.VAR_LANEPOSITION, libsumo.VAR_STOPSTATE)
+         libsumo.VAR_ROUTE_INDEX, libsumo.VAR_LANEPOSITION, libsumo.VAR_STOPSTATE,
+         libsumo.VAR_DISTANCE)
 _STOPPED, _AT_BUS_STOP = 1, 16  # bits of VAR_STOPSTATE
+_INVALID = libsumo.INVALID_DOUBLE_VALUE
 
 #: The 12 m battery-electric city bus as SUMO drives it. accel/decel are the comfortable limits
 #: of a city bus with standing passengers (about 1.0 and 1.3 m/s^2); sigma adds the driver's
 #: imperfection; maxSpeed 80 km/h.
 BUS_VTYPE = ('<vType id="ebus" vClass="bus" length="12.00" width="2.55" minGap="2.50" '
              'accel="1.0" decel="1.3" emergencyDecel="5.0" maxSpeed="22.22" sigma="0.3" '
-             'tau="1.2" speedFactor="1.0" speedDev="0.05" guiShape="bus"/>')
+             'tau="1.2" carFollowModel="EIDM" speedFactor="1.0" speedDev="0.05" guiShape="bus"/>')
 
 
 class SumoError(InputError):
@@ -57,6 +59,7 @@ class BusStates:
     route_index: np.ndarray
     lane_pos_m: np.ndarray
     stopped_at_bus_stop: np.ndarray
+    odometer_m: np.ndarray  #: distance driven since insertion (SUMO's own, over junctions too)
 
 
 @dataclass(frozen=True)
@@ -140,7 +143,9 @@ class SumoSession:
         for v in arrived:
             self._untrack(v)
         teleported = tuple(v for v in teleported_all if v in self._tracked_set)
-        ids = tuple(v for v in self._tracked if v in results)
+        # a bus added but not yet inserted (lane full) reports invalid values: not there yet
+        ids = tuple(v for v in self._tracked
+                    if v in results and results[v][libsumo.VAR_SPEED] != _INVALID)
         n = len(ids)
         speed = np.empty(n)
         accel = np.empty(n)
@@ -149,6 +154,7 @@ class SumoSession:
         slope = np.empty(n)
         ridx = np.empty(n, dtype=np.int64)
         lpos = np.empty(n)
+        odo = np.empty(n)
         at_stop = np.zeros(n, dtype=bool)
         arrivals = []
         for k, v in enumerate(ids):
@@ -159,6 +165,7 @@ class SumoSession:
             slope[k] = r[libsumo.VAR_SLOPE]
             ridx[k] = r[libsumo.VAR_ROUTE_INDEX]
             lpos[k] = r[libsumo.VAR_LANEPOSITION]
+            odo[k] = r[libsumo.VAR_DISTANCE]
             st = r[libsumo.VAR_STOPSTATE]
             now = bool(st & _STOPPED) and bool(st & _AT_BUS_STOP)
             at_stop[k] = now
@@ -166,7 +173,7 @@ class SumoSession:
                 arrivals.append((v, self._current_stop(v)))
             self._stopped[v] = now
         states = BusStates(ids, np.maximum(speed, 0.0), accel, x, y, np.tan(np.radians(slope)),
-                           ridx, lpos, at_stop)
+                           ridx, lpos, at_stop, odo)
         events = StepEvents(arrived, teleported, tuple(arrivals), int(teleports), int(collisions))
         return states, events
 

@@ -68,9 +68,24 @@ def test_off_route_is_reported_and_held():
         tr.match(float(s), 0.0, 10.0, 1.0)
     m = tr.match(110.0, 250.0, 10.0, 1.0)
     assert tr.off_route and m.distance_m == pytest.approx(100.0, abs=2.0) and m.offset_m > 200.0
-    # back on the route further ahead (e.g. after a teleport): it jumps there
+    # back on the route further ahead (e.g. after a teleport): it jumps there once three
+    # consecutive fixes agree, not on one
     m = tr.match(400.0, 0.0, 10.0, 1.0)
-    assert not tr.off_route and tr.jumped and m.distance_m == pytest.approx(400.0)
+    assert tr.off_route and m.distance_m == pytest.approx(100.0, abs=2.0)
+    tr.match(410.0, 0.0, 10.0, 1.0)
+    m = tr.match(420.0, 0.0, 10.0, 1.0)
+    assert not tr.off_route and tr.jumped and m.distance_m == pytest.approx(420.0)
+
+
+def test_one_outlier_near_the_other_pass_does_not_move_the_bus():
+    r = out_and_back(lane_offset_m=60.0)  # the return pass 60 m away, beyond off_route_m
+    tr = RouteTracker(r, off_route_m=40.0)
+    for s in range(0, 201, 10):
+        tr.match(float(s), 0.0, 10.0, 1.0)
+    m = tr.match(210.0, 58.0, 10.0, 1.0)  # one wild fix right on the return pass
+    assert tr.off_route and not tr.jumped and m.distance_m < 215.0
+    m = tr.match(220.0, 0.0, 10.0, 1.0)
+    assert not tr.off_route and m.distance_m == pytest.approx(220.0, abs=1.0)
 
 
 def test_tracker_rejects_bad_options():

@@ -83,7 +83,7 @@ def test_paper_fig7_behaviour(route):
     assert np.all(est["energy_trip_j"].to_numpy()[braking] < est["energy_consumed_j"].to_numpy()[braking])
     assert est["energy_trip_j"].iloc[-1] == pytest.approx(final, rel=1e-9)
     # same model, same driver except the slowdown: the prediction is good, WAPE below 2 %
-    assert trip_wape_percent(est) < 2.0
+    assert trip_wape_percent(est, route) < 2.0
     assert not np.any(est["flag_bits"].to_numpy() & int(ECPFlag.OFF_ROUTE | ECPFlag.BAD_GPS))
 
 

@@ -1,0 +1,271 @@
+"""The co-simulation time step: observe SUMO, compute the plant and every bus's ECP, record.
+
+SUMO (through :mod:`scenarios.cosim.coupling`) moves the buses in traffic; the plant turns
+their motion into the true HV power and the sensor signals the paper's bus gave its ECP; each
+bus on a trip feeds its own :class:`ecp.OnlineECP`. Whoever drives the engine (the
+evaluation timetable, or a dispatcher through :mod:`scenarios.cosim.executor`) starts trips
+with :meth:`Engine.start_trip`, sets charger power, and calls :meth:`Engine.step`.
+
+A bus exists in SUMO only while it drives a trip; between trips it stands at the terminal
+(laying over or charging) as a plant state only. Its dwell at stops is passenger-driven
+(:meth:`scenarios.plant.Plant.at_stop`) and applied to SUMO when the bus stops.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import pandas as pd
+
+from ecp import BusParams, OnlineECP, Projection
+from ecp.errors import InputError
+from scenarios.plant import (FleetDistributions, PassengerDemand, Plant, SensorParams, SumoState,
+                             draw_fleet)
+from sumo_nets.build import BuiltNetwork
+from sumo_nets.lines import edge_offsets, line_route
+
+from .coupling import SumoSession, write_bus_vtype
+from .traffic import write_background_demand
+from .trips import TripLog
+
+
+@dataclass(frozen=True)
+class EngineSetup:
+    """Everything an engine run depends on (recorded with its results).
+
+    Parameters
+    ----------
+    built : the network and its lines.
+    n_buses : fleet size (spares included).
+    seed : seeds SUMO, the background demand and the true fleet.
+    traffic : background traffic level (see :mod:`scenarios.cosim.traffic`).
+    begin_s, end_s : simulated period [s after midnight].
+    work_dir : where the generated SUMO inputs, the SUMO log and the outputs go.
+    step_length_s : SUMO step [s].
+    ambient_temperature_c : drives the buses' HVAC power.
+    initial_soc : SOC of every bus at begin_s [-].
+    trace_every_s : sampling of the per-step trace [s]; 0 keeps no trace.
+    """
+
+    built: BuiltNetwork
+    n_buses: int
+    seed: int
+    traffic: str
+    begin_s: float
+    end_s: float
+    work_dir: Path
+    step_length_s: float = 1.0
+    ambient_temperature_c: float = 18.0
+    initial_soc: float = 0.9
+    trace_every_s: float = 1.0
+    ecp_params: BusParams = BusParams()
+    sensors: SensorParams = SensorParams(current_location="traction_inverter")
+    passengers: PassengerDemand = PassengerDemand()
+    fleet: Optional[FleetDistributions] = None
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.n_buses, int) and self.n_buses >= 1):
+            raise InputError(f"EngineSetup.n_buses: must be an integer >= 1, got {self.n_buses!r}")
+        if not (math.isfinite(self.begin_s) and math.isfinite(self.end_s) and self.end_s > self.begin_s):
+            raise InputError(f"EngineSetup: end_s ({self.end_s}) must be after begin_s ({self.begin_s})")
+        if not 0.05 <= self.step_length_s <= 5.0:
+            raise InputError(f"EngineSetup.step_length_s: must be in [0.05, 5], got {self.step_length_s}")
+        if not 0.0 <= self.initial_soc <= 1.0:
+            raise InputError(f"EngineSetup.initial_soc: must be in [0, 1], got {self.initial_soc}")
+
+
+@dataclass
+class EngineResult:
+    """Tables of a finished run (units in column names)."""
+
+    trips: pd.DataFrame
+    trace: pd.DataFrame
+    stops: pd.DataFrame
+    teleports: int
+    collisions: int
+    samples: dict = field(default_factory=dict)  #: trip_id -> prediction series
+
+
+class Engine:
+    """One co-simulation run; see the module docstring. Use as a context manager."""
+
+    def __init__(self, setup: EngineSetup) -> None:
+        self.setup = setup
+        built = setup.built
+        setup.work_dir.mkdir(parents=True, exist_ok=True)
+        self.lines = {ln.line_id: ln for ln in built.lines}
+        self._routes: dict = {}
+        self._offsets: dict = {}
+        dist = setup.fleet or FleetDistributions(ambient_temperature_c=setup.ambient_temperature_c)
+        self.buses = draw_fleet(setup.n_buses, setup.seed, dist)
+        self.bus_ids = tuple(f"bus_{k:03d}" for k in range(setup.n_buses))
+        ox, oy = built.net_offset_m
+        self.projection = Projection(built.proj_parameter, offset_x_m=ox, offset_y_m=oy)
+        self.plant = Plant(self.buses, self.projection.to_lonlat, sensors=setup.sensors,
+                           demand=setup.passengers, initial_soc=setup.initial_soc)
+        self.demand = write_background_demand(built.net_file, setup.work_dir / "background.rou.xml",
+                                              setup.traffic, begin_s=setup.begin_s,
+                                              end_s=setup.end_s, seed=setup.seed)
+        vtype = write_bus_vtype(setup.work_dir / "ebus.rou.xml")
+        self.sumo = SumoSession(built.net_file, [built.stops_file],
+                                [vtype, built.routes_file, self.demand.file],
+                                step_length_s=setup.step_length_s, begin_s=setup.begin_s,
+                                end_s=setup.end_s + 4 * 3600.0, seed=setup.seed,
+                                log_file=setup.work_dir / "sumo.log")
+        n = setup.n_buses
+        first = self.route(next(iter(self.lines)))
+        self._xy = np.column_stack([np.full(n, first.x_m[0]), np.full(n, first.y_m[0])])
+        self._trip: list[Optional[TripLog]] = [None] * n
+        self._bus_of_vehicle: dict[str, int] = {}
+        self.charger_power_w = np.zeros(n)
+        self._trip_rows: list[dict] = []
+        self._samples: dict = {}
+        self._trace: list[dict] = []
+        self._next_trace = setup.begin_s
+        self._trip_count = 0
+        self.teleports = 0
+        self.collisions = 0
+        self.last_truth = None
+
+    # ------------------------------------------------------------------ lines
+    def route(self, line_id: str):
+        """The ECP route of a line (built once, shared by all buses)."""
+        if line_id not in self._routes:
+            if line_id not in self.lines:
+                raise InputError(f"line {line_id!r} not in network {self.setup.built.name!r} "
+                                 f"(known: {', '.join(self.lines)})")
+            self._routes[line_id] = line_route(self.setup.built, line_id)
+            self._offsets[line_id] = edge_offsets(self.setup.built, line_id)
+        return self._routes[line_id]
+
+    # ------------------------------------------------------------------ control
+    @property
+    def time_s(self) -> float:
+        return self.sumo.time_s
+
+    def on_trip(self, bus: int) -> Optional[TripLog]:
+        return self._trip[bus]
+
+    def start_trip(self, bus: int, line_id: str, trip_id: str) -> str:
+        """Put bus ``bus`` on a trip of ``line_id`` now; returns its SUMO vehicle id."""
+        if self._trip[bus] is not None:
+            raise InputError(f"{self.bus_ids[bus]} is already on trip {self._trip[bus].trip_id}")
+        route = self.route(line_id)
+        line = self.lines[line_id]
+        self._trip_count += 1
+        vid = f"{self.bus_ids[bus]}.{trip_id}"
+        self.sumo.add_bus(vid, f"line_{line_id}", depart_pos_m=line.depart_pos_m,
+                          arrival_pos_m=line.arrival_pos_m)
+        ecp = OnlineECP(route, self.setup.ecp_params)
+        self._trip[bus] = TripLog(trip_id, line_id, bus, vid, route, ecp, self.time_s)
+        self._bus_of_vehicle[vid] = bus
+        self._xy[bus] = (route.x_m[0], route.y_m[0])
+        return vid
+
+    def abandon_trip(self, bus: int) -> Optional[dict]:
+        """Take a bus off its trip (stranded): its SUMO vehicle is removed, the trip closed."""
+        log = self._trip[bus]
+        if log is None:
+            return None
+        self.sumo.remove_bus(log.vehicle_id)
+        return self._close(bus, self.time_s)
+
+    # ------------------------------------------------------------------ the step
+    def step(self) -> list[dict]:
+        """Advance one step; returns the rows of the trips that ended in it."""
+        states, ev = self.sumo.step()
+        t = self.sumo.time_s
+        dt = self.setup.step_length_s
+        self.teleports, self.collisions = ev.teleports_total, ev.collisions_total
+        n = self.setup.n_buses
+        idx = np.fromiter((self._bus_of_vehicle[v] for v in states.vehicle_ids), dtype=np.int64,
+                          count=len(states.vehicle_ids))
+        speed = np.zeros(n)
+        accel = np.zeros(n)
+        slope = np.zeros(n)
+        at_stop = np.zeros(n, dtype=bool)
+        speed[idx] = states.speed_mps
+        accel[idx] = states.accel_mps2
+        slope[idx] = np.degrees(np.arctan(states.grade))
+        at_stop[idx] = states.stopped_at_bus_stop
+        self._xy[idx, 0] = states.x_m
+        self._xy[idx, 1] = states.y_m
+        for vid in ev.teleported:
+            self._trip[self._bus_of_vehicle[vid]].teleported = True
+        for vid, stop_id in ev.stop_arrivals:
+            b = self._bus_of_vehicle[vid]
+            log = self._trip[b]
+            final = stop_id == self.lines[log.line_id].stops[-1].stop_id
+            dwell = self.plant.at_stop(b, stop_id, terminus=final)
+            if not final:
+                self.sumo.set_current_stop_duration(vid, dwell)
+        sig, truth = self.plant.step(dt, SumoState(speed, accel, slope, self._xy[:, 0].copy(),
+                                                   self._xy[:, 1].copy(), at_stop, at_stop),
+                                     self.charger_power_w)
+        self.last_truth = truth
+        traction_j = truth.traction_power_w * dt
+        battery_j = truth.step_energy_j
+        dist_true = np.zeros(len(idx))
+        for k, b in enumerate(idx):
+            log = self._trip[b]
+            est = log.ecp.update(t, sig.gps_lon_deg[b], sig.gps_lat_deg[b], sig.speed_mps[b],
+                                 sig.hv_voltage_v[b], sig.hv_current_a[b], sig.ecas_weight_kg[b],
+                                 bool(sig.standstill[b]), bool(sig.kneeling[b]),
+                                 bool(sig.accelerator_pressed[b]))
+            d = float(states.odometer_m[k])
+            dist_true[k] = d
+            log.add(t, d, est, float(traction_j[b]), float(battery_j[b]))
+        if self.setup.trace_every_s > 0 and t >= self._next_trace and len(idx):
+            self._record(t, idx, states, dist_true, truth)
+            self._next_trace = t + self.setup.trace_every_s
+        ended = []
+        for vid in ev.arrived:
+            ended.append(self._close(self._bus_of_vehicle[vid], t))
+        return ended
+
+    def _close(self, bus: int, t: float) -> dict:
+        log = self._trip[bus]
+        row = log.row(t, traffic=self.setup.traffic, seed=self.setup.seed, bus_id=self.bus_ids[bus])
+        self._trip_rows.append(row)
+        self._samples[log.trip_id] = log.samples()
+        self._bus_of_vehicle.pop(log.vehicle_id, None)
+        self._trip[bus] = None
+        return row
+
+    def _record(self, t, idx, states, dist_true, truth) -> None:
+        ests = [self._trip[b].ecp.last for b in idx]
+        self._trace.append(dict(
+            time_s=np.full(len(idx), t), bus_id=np.array([self.bus_ids[b] for b in idx]),
+            trip_id=np.array([self._trip[b].trip_id for b in idx]),
+            line_id=np.array([self._trip[b].line_id for b in idx]),
+            x_m=states.x_m, y_m=states.y_m, speed_mps=states.speed_mps,
+            accel_mps2=states.accel_mps2, grade=states.grade, distance_true_m=dist_true,
+            distance_ecp_m=np.array([e.distance_m for e in ests]),
+            offset_m=np.array([e.offset_m for e in ests]),
+            mass_ecp_kg=np.array([e.mass_kg for e in ests]), mass_true_kg=truth.mass_kg[idx],
+            energy_consumed_j=np.array([e.energy_consumed_j for e in ests]),
+            energy_remaining_j=np.array([e.energy_remaining_j for e in ests]),
+            energy_trip_j=np.array([e.energy_trip_j for e in ests]),
+            time_remaining_s=np.array([e.time_remaining_s for e in ests]),
+            ecp_flag_bits=np.array([e.flag_bits for e in ests], dtype=np.int64),
+            soc=truth.soc[idx], hv_power_true_w=truth.hv_power_w[idx],
+            traction_power_true_w=truth.traction_power_w[idx]))
+
+    # ------------------------------------------------------------------ results
+    def result(self) -> EngineResult:
+        trace = (pd.DataFrame({k: np.concatenate([r[k] for r in self._trace]) for k in self._trace[0]})
+                 if self._trace else pd.DataFrame())
+        return EngineResult(pd.DataFrame(self._trip_rows), trace, self.plant.stop_log(),
+                            self.teleports, self.collisions, dict(self._samples))
+
+    def close(self) -> None:
+        self.sumo.close()
+
+    def __enter__(self) -> "Engine":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

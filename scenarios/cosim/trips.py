@@ -1,0 +1,89 @@
+"""Per-trip records of the co-simulation: what one bus's trip looked like to its ECP and in
+truth, and the trip table row it becomes."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from ecp import OnlineECP, Route
+from ecp.metrics import wape_at_points_percent
+from ecp.online import ECPFlag
+
+J_PER_KWH = 3.6e6
+#: A bus that leaves SUMO further than this from its route's end did not finish the trip [m].
+_UNFINISHED_M = 30.0
+
+
+@dataclass
+class TripLog:
+    """One trip under way: its predictor and the per-step samples it produced."""
+
+    trip_id: str
+    line_id: str
+    bus_index: int
+    vehicle_id: str
+    route: Route
+    ecp: OnlineECP
+    requested_s: float
+    departed_s: Optional[float] = None
+    teleported: bool = False
+    time_s: list = field(default_factory=list)
+    distance_true_m: list = field(default_factory=list)
+    energy_trip_j: list = field(default_factory=list)
+    energy_consumed_j: list = field(default_factory=list)
+    time_remaining_s: list = field(default_factory=list)
+    flag_bits: int = 0
+    off_route_steps: int = 0
+    traction_true_j: float = 0.0
+    battery_true_j: float = 0.0
+
+    def add(self, t: float, distance_true_m: float, est, traction_j: float, battery_j: float) -> None:
+        if self.departed_s is None:
+            self.departed_s = t
+        self.time_s.append(t)
+        self.distance_true_m.append(distance_true_m)
+        self.energy_trip_j.append(est.energy_trip_j)
+        self.energy_consumed_j.append(est.energy_consumed_j)
+        self.time_remaining_s.append(est.time_remaining_s)
+        self.flag_bits |= est.flag_bits
+        if est.flag_bits & ECPFlag.OFF_ROUTE:
+            self.off_route_steps += 1
+        self.traction_true_j += traction_j
+        self.battery_true_j += battery_j
+
+    def row(self, arrived_s: float, *, traffic: str, seed: int, bus_id: str) -> dict:
+        """Close the trip: its row of the per-trip table."""
+        n = len(self.time_s)
+        length_m = self.route.length_m
+        last_d = self.distance_true_m[-1] if n else 0.0
+        finished = n > 0 and last_d >= length_m - _UNFINISHED_M
+        final = self.energy_consumed_j[-1] if n else float("nan")
+        ok = n >= 2 and finished and final > 0
+        pts = self.route.distance_m - self.route.distance_m[0]
+        wape = (wape_at_points_percent(pts, np.asarray(self.distance_true_m),
+                                       np.asarray(self.energy_trip_j), final) if ok else np.nan)
+        e0 = self.energy_trip_j[0] if n else np.nan
+        return dict(
+            trip_id=self.trip_id, line_id=self.line_id, bus_id=bus_id, vehicle_id=self.vehicle_id,
+            traffic=traffic, seed=seed, requested_departure_s=self.requested_s,
+            departure_s=self.departed_s if self.departed_s is not None else np.nan,
+            arrival_s=arrived_s, duration_s=(arrived_s - self.departed_s) if n else np.nan,
+            distance_km=length_m / 1000.0, finished=finished, teleported=self.teleported,
+            off_route_steps=self.off_route_steps, ecp_flag_bits=self.flag_bits,
+            energy_consumed_kwh=final / J_PER_KWH,
+            energy_traction_true_kwh=self.traction_true_j / J_PER_KWH,
+            energy_battery_true_kwh=self.battery_true_j / J_PER_KWH,
+            energy_per_km_kwh=final / J_PER_KWH / (length_m / 1000.0),
+            predicted_at_start_kwh=e0 / J_PER_KWH,
+            predicted_duration_at_start_s=self.time_remaining_s[0] if n else np.nan,
+            pe_start_percent=100.0 * abs(e0 - final) / final if ok else np.nan,
+            wape_percent=wape, samples=n,
+        )
+
+    def samples(self) -> dict:
+        """The trip's prediction series (for Fig. 7-like plots and baselines)."""
+        return dict(time_s=np.asarray(self.time_s), distance_m=np.asarray(self.distance_true_m),
+                    energy_trip_j=np.asarray(self.energy_trip_j),
+                    energy_consumed_j=np.asarray(self.energy_consumed_j))
