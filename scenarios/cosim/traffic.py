@@ -312,7 +312,9 @@ def _od_candidates_cached(net_path: str, _mtime_ns: int, _size: int, fringe_fact
 
     def weights(mask: np.ndarray, fringe: np.ndarray) -> np.ndarray:
         w = lane_length_m[mask] * np.where(fringe[mask], fringe_factor, 1.0)
-        return w / w.sum()
+        w = w / w.sum()
+        w.flags.writeable = False  # shared by the cache
+        return w
 
     ids = np.array([e.getID() for e in edges], dtype=object)
     return ODCandidates(
