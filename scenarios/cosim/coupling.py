@@ -8,6 +8,7 @@ one-line message, and nothing else in the project imports libsumo.
 from __future__ import annotations
 
 import os
+import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -109,14 +110,18 @@ class SumoSession:
             args += ["-a", ",".join(map(str, additional_files))]
         if route_files:
             args += ["-r", ",".join(map(str, route_files))]
+        # warnings (teleports and the like) would flood the console: they are counted through
+        # the API instead; the log keeps SUMO's own messages
+        args += ["--no-warnings", "true"]
         if log_file is not None:
-            args += ["--log", str(log_file), "--no-warnings", "false"]
-        else:
-            args += ["--no-warnings", "true"]
+            args += ["--log", str(log_file)]
+        _check_inputs(args, begin_s)
         self.step_length_s = float(step_length_s)
         self._tracked: list[str] = []
         self._tracked_set: set[str] = set()
         self._stopped: dict[str, bool] = {}
+        self._teleports = 0
+        self._collisions = 0
         try:
             libsumo.start(args)
         except libsumo.TraCIException as exc:
@@ -135,8 +140,8 @@ class SumoSession:
             results = libsumo.vehicle.getAllSubscriptionResults()
             arrived_all = libsumo.simulation.getArrivedIDList()
             teleported_all = libsumo.simulation.getStartingTeleportIDList()
-            teleports = libsumo.simulation.getStartingTeleportNumber()
-            collisions = libsumo.simulation.getCollidingVehiclesNumber()
+            self._teleports += libsumo.simulation.getStartingTeleportNumber()
+            self._collisions += libsumo.simulation.getCollidingVehiclesNumber()
         except libsumo.TraCIException as exc:
             raise SumoError(f"SUMO failed at t={self.time_s:.1f} s: {_first_line(exc)}") from None
         arrived = tuple(v for v in arrived_all if v in self._tracked_set)
@@ -174,7 +179,7 @@ class SumoSession:
             self._stopped[v] = now
         states = BusStates(ids, np.maximum(speed, 0.0), accel, x, y, np.tan(np.radians(slope)),
                            ridx, lpos, at_stop, odo)
-        events = StepEvents(arrived, teleported, tuple(arrivals), int(teleports), int(collisions))
+        events = StepEvents(arrived, teleported, tuple(arrivals), self._teleports, self._collisions)
         return states, events
 
     # ---------------------------------------------------------------- buses
@@ -246,6 +251,26 @@ class SumoSession:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _check_inputs(args: list, begin_s: float) -> None:
+    """Load the inputs once in a ``sumo`` subprocess: libsumo crashes the whole process on
+    some broken inputs (a truncated net segfaults it), a subprocess reports them."""
+    probe = list(args)
+    probe[probe.index("--end") + 1] = repr(float(begin_s))
+    try:
+        done = subprocess.run(probe, capture_output=True, text=True, timeout=600)
+    except subprocess.TimeoutExpired:
+        raise SumoError("SUMO took over 600 s just to load its inputs") from None
+    if done.returncode != 0:
+        lines = [ln for ln in (done.stderr + done.stdout).splitlines() if "rror" in ln]
+        if lines:
+            first = lines[0].strip()
+        elif done.returncode < 0:
+            first = f"SUMO crashed (signal {-done.returncode}): not a valid SUMO input?"
+        else:
+            first = f"exit code {done.returncode}"
+        raise SumoError(f"SUMO cannot load {args[args.index('-n') + 1]}: {first}")
 
 
 def _first_line(exc: BaseException) -> str:

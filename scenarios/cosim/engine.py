@@ -13,6 +13,7 @@ A bus exists in SUMO only while it drives a trip; between trips it stands at the
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
@@ -269,3 +270,11 @@ class Engine:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+@lru_cache(maxsize=64)
+def line_route_cached(network: str, line_id: str):
+    """The ECP route of a line of a built-in network (for reports; built once per process)."""
+    from sumo_nets.build import build_network
+
+    return line_route(build_network(network), line_id)

@@ -1,0 +1,284 @@
+"""Prediction error under traffic: drive the lines at every traffic level over several seeds.
+
+    python -m scenarios.evaluate [--network adlershof] [--lines X1,X2,X3]
+        [--levels none,light,medium,heavy] [--seeds 3] [--start 07:00] [--window-min 30]
+        [--headway-min 10] [--workers N] [--out DIR]
+
+Every run starts the lines' round trips every ``headway`` for ``window`` minutes in the
+morning peak, one fresh bus per trip, in the named background traffic, and records every
+trip's on-line predictions. Writes ``trips.parquet`` (one row per trip), ``wape_by_level.csv``
+and ``wape_by_level.png`` (mean and p95 WAPE per level against a constant-kWh/km baseline and
+the paper's 3.1 %), ``fig6_<level>.png`` / ``fig7_<level>.png`` for one trip per level, and
+``runs/<level>-s<seed>.parquet`` as each run finishes (a re-run skips those; a failed run is
+recorded in ``failures.csv`` and the others go on).
+
+The baseline predicts E_trip(d) = E_consumed(d) + r (L - d) with r the mean kWh/km of the
+line's trips in this very evaluation: the best any constant rate could do, so the comparison
+flatters the baseline, not the ECP.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ecp.errors import InputError
+from ecp.metrics import wape_at_points_percent
+
+PAPER_WAPE_PERCENT = 3.1
+LEVELS = ("none", "light", "medium", "heavy")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    network: str
+    lines: tuple[str, ...]
+    level: str
+    seed: int
+    start_s: float
+    window_s: float
+    headway_s: float
+    out: Path
+
+    @property
+    def name(self) -> str:
+        return f"{self.level}-s{self.seed}"
+
+
+def _hhmm(text: str) -> float:
+    try:
+        h, m = text.split(":")
+        value = int(h) * 3600 + int(m) * 60
+    except ValueError:
+        raise InputError(f"--start: expected HH:MM, got {text!r}") from None
+    if not 0 <= value < 30 * 3600:
+        raise InputError(f"--start: {text!r} outside 00:00..30:00")
+    return float(value)
+
+
+def run_one(spec: RunSpec) -> dict:
+    """One (level, seed) run; returns trip rows and prediction samples. Runs in a worker."""
+    from scenarios.cosim.engine import Engine, EngineSetup
+    from sumo_nets.build import build_network
+
+    built = build_network(spec.network)
+    departures = [(t, line) for line in spec.lines
+                  for t in np.arange(spec.start_s, spec.start_s + spec.window_s, spec.headway_s)]
+    departures.sort()
+    setup = EngineSetup(built, len(departures), spec.seed, spec.level, spec.start_s - 600.0,
+                        spec.start_s + spec.window_s + 3600.0,
+                        spec.out / "work" / spec.name, trace_every_s=1.0)
+    routes = {}
+    with Engine(setup) as eng:
+        for line in spec.lines:
+            routes[line] = eng.route(line)
+        k = 0
+        while eng.time_s < setup.end_s:
+            while k < len(departures) and eng.time_s >= departures[k][0]:
+                t, line = departures[k]
+                eng.start_trip(k, line, f"{line}.{int(t)}")
+                k += 1
+            eng.step()
+            if k == len(departures) and not any(eng.on_trip(b) for b in range(setup.n_buses)):
+                break
+        res = eng.result()
+    trips = res.trips.assign(teleports_run=res.teleports, collisions_run=res.collisions)
+    return dict(trips=trips, samples=res.samples, trace=res.trace,
+                points={ln: r.distance_m - r.distance_m[0] for ln, r in routes.items()})
+
+
+def _save_atomic(df: pd.DataFrame, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    os.close(fd)
+    df.to_parquet(tmp)
+    os.replace(tmp, path)
+
+
+def baseline_wape(samples: dict, points: np.ndarray, rate_kwh_per_km: float) -> float:
+    """WAPE of the constant-rate predictor E_consumed(d) + r (L - d) on one trip."""
+    d = samples["distance_m"]
+    e_con = samples["energy_consumed_j"]
+    length_m = float(points[-1])
+    pred = e_con + rate_kwh_per_km * 3.6e6 * np.maximum(length_m - d, 0.0) / 1000.0
+    return wape_at_points_percent(points, d, pred, float(e_con[-1]))
+
+
+def summarize(trips: pd.DataFrame) -> pd.DataFrame:
+    """WAPE table: mean and p95 per level, ECP and baseline, in level order."""
+    ok = trips[trips["finished"] & trips["wape_percent"].notna()]
+    rows = []
+    for level in [lv for lv in LEVELS if lv in set(ok["traffic"])]:
+        g = ok[ok["traffic"] == level]
+        rows.append(dict(traffic=level, trips=len(g), seeds=g["seed"].nunique(),
+                         wape_mean_percent=g["wape_percent"].mean(),
+                         wape_p95_percent=g["wape_percent"].quantile(0.95),
+                         pe_start_mean_percent=g["pe_start_percent"].mean(),
+                         baseline_wape_mean_percent=g["baseline_wape_percent"].mean(),
+                         baseline_wape_p95_percent=g["baseline_wape_percent"].quantile(0.95),
+                         energy_per_km_mean_kwh=g["energy_per_km_kwh"].mean(),
+                         duration_mean_s=g["duration_s"].mean(),
+                         paper_wape_percent=PAPER_WAPE_PERCENT))
+    return pd.DataFrame(rows)
+
+
+def _plots(out: Path, table: pd.DataFrame, examples: dict) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import ecp
+    from ecp.plots import plot_energy, plot_velocity
+
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    x = np.arange(len(table))
+    ax.bar(x - 0.2, table["wape_mean_percent"], 0.4, label="ECP (paper mode), mean")
+    ax.bar(x + 0.2, table["baseline_wape_mean_percent"], 0.4, label="constant kWh/km, mean")
+    ax.plot(x - 0.2, table["wape_p95_percent"], "v", color="tab:blue", label="ECP p95")
+    ax.plot(x + 0.2, table["baseline_wape_p95_percent"], "v", color="tab:orange",
+            label="baseline p95")
+    ax.axhline(PAPER_WAPE_PERCENT, color="k", ls="--", lw=1, label="paper: 3.1 % (6 rural trips)")
+    ax.set_xticks(x, table["traffic"])
+    ax.set_ylabel("WAPE [%]")
+    ax.set_xlabel("background traffic")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    fig.savefig(out / "wape_by_level.png", dpi=120)
+    plt.close(fig)
+    params = ecp.BusParams()
+    for level, (trace, route, row) in examples.items():
+        est = trace.rename(columns={"distance_true_m": "distance_m"})
+        plot_energy(out / f"fig7_{level}.png", est, route,
+                    title=f"{row['trip_id']} in {level} traffic: WAPE {row['wape_percent']:.1f} %")
+        at = est.iloc[int(np.searchsorted(est["distance_m"].to_numpy(), 0.3 * route.length_m))]
+        index = int(np.clip(np.searchsorted(route.distance_m, at["distance_ecp_m"]) - 1, 0,
+                            route.n_points - 1))
+        prof = ecp.predict_velocity(route, index, float(at["speed_mps"]), params)
+        plot_velocity(out / f"fig6_{level}.png", est["distance_m"].to_numpy(),
+                      est["speed_mps"].to_numpy(), prof, route)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m scenarios.evaluate",
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("--network", default="adlershof")
+    ap.add_argument("--lines", default="X1,X2,X3")
+    ap.add_argument("--levels", default=",".join(LEVELS))
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--start", default="07:00")
+    ap.add_argument("--window-min", type=float, default=30.0)
+    ap.add_argument("--headway-min", type=float, default=10.0)
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--out", type=Path, default=Path("out/evaluate"))
+    args = ap.parse_args(argv)
+    try:
+        levels = tuple(x.strip() for x in args.levels.split(",") if x.strip())
+        bad = [lv for lv in levels if lv not in LEVELS]
+        if bad:
+            raise InputError(f"--levels: unknown level {bad[0]!r} (known: {', '.join(LEVELS)})")
+        if args.seeds < 1 or args.workers < 1:
+            raise InputError("--seeds and --workers must be >= 1")
+        if not (args.window_min > 0 and args.headway_min > 0):
+            raise InputError("--window-min and --headway-min must be > 0")
+        from sumo_nets.build import build_network
+        built = build_network(args.network)
+        lines = tuple(x.strip() for x in args.lines.split(",") if x.strip())
+        known = {ln.line_id for ln in built.lines}
+        bad = [ln for ln in lines if ln not in known]
+        if bad:
+            raise InputError(f"--lines: line {bad[0]!r} not in network {args.network!r} "
+                             f"(known: {', '.join(sorted(known))})")
+        specs = [RunSpec(args.network, lines, lv, s, _hhmm(args.start), args.window_min * 60,
+                         args.headway_min * 60, args.out)
+                 for lv in levels for s in range(1, args.seeds + 1)]
+        return _run(specs, args)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(specs, args) -> int:
+    from tqdm import tqdm
+
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    todo = [s for s in specs if not (out / "runs" / f"{s.name}.parquet").exists()]
+    results, failures = {}, []
+    with ProcessPoolExecutor(max_workers=min(args.workers, max(len(todo), 1))) as pool:
+        futs = {pool.submit(run_one, s): s for s in todo}
+        for fut in tqdm(as_completed(futs), total=len(futs), desc="runs", disable=not todo):
+            spec = futs[fut]
+            try:
+                r = fut.result()
+            except Exception as exc:  # a failed run is recorded, never stops the others
+                failures.append(dict(run=spec.name, error=f"{type(exc).__name__}: {exc}",
+                                     detail=traceback.format_exc(limit=3)))
+                continue
+            results[spec.name] = r
+            trips = r["trips"].copy()
+            trips["run"] = spec.name
+            _save_atomic(trips, out / "runs" / f"{spec.name}.parquet")
+            np.savez_compressed(out / "runs" / f"{spec.name}.samples.npz", **{
+                f"{tid}|{k}": v for tid, smp in r["samples"].items() for k, v in smp.items()})
+    if failures:
+        pd.DataFrame(failures).to_csv(out / "failures.csv", index=False)
+    frames = [pd.read_parquet(out / "runs" / f"{s.name}.parquet") for s in specs
+              if (out / "runs" / f"{s.name}.parquet").exists()]
+    if not frames:
+        print("error: no run finished; see failures.csv", file=sys.stderr)
+        return 1
+    trips = pd.concat(frames, ignore_index=True)
+    trips = _with_baseline(trips, specs, out)
+    _save_atomic(trips, out / "trips.parquet")
+    table = summarize(trips)
+    table.to_csv(out / "wape_by_level.csv", index=False)
+    examples = {}
+    for name, r in results.items():
+        level = name.split("-s")[0]
+        if level in examples or r["trace"].empty:
+            continue
+        row = r["trips"].sort_values("distance_km").iloc[-1]
+        trace = r["trace"][r["trace"]["trip_id"] == row["trip_id"]]
+        from scenarios.cosim.engine import line_route_cached
+        examples[level] = (trace, line_route_cached(args.network, row["line_id"]), row)
+    _plots(out, table, examples)
+    with pd.option_context("display.float_format", "{:.2f}".format, "display.width", 160):
+        print(table.to_string(index=False))
+    print(json.dumps({"out": str(out), "runs": len(frames), "failed": len(failures),
+                      "trips": int(len(trips))}))
+    return 0 if not failures else 1
+
+
+def _with_baseline(trips: pd.DataFrame, specs, out: Path) -> pd.DataFrame:
+    from scenarios.cosim.engine import line_route_cached
+
+    ok = trips["finished"] & trips["wape_percent"].notna()
+    rates = trips[ok].groupby("line_id")["energy_per_km_kwh"].mean()
+    network = specs[0].network
+    values = np.full(len(trips), np.nan)
+    cache = {}
+    for i, row in enumerate(trips.itertuples()):
+        if not ok.iloc[i]:
+            continue
+        if row.run not in cache:
+            z = np.load(out / "runs" / f"{row.run}.samples.npz")
+            cache = {row.run: {k: z[k] for k in z.files}}
+        smp = {k.split("|")[1]: v for k, v in cache[row.run].items() if k.split("|")[0] == row.trip_id}
+        route = line_route_cached(network, row.line_id)
+        values[i] = baseline_wape(smp, route.distance_m - route.distance_m[0], rates[row.line_id])
+    return trips.assign(baseline_wape_percent=values,
+                        baseline_rate_kwh_per_km=trips["line_id"].map(rates))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
