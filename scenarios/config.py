@@ -97,15 +97,16 @@ def format_hhmm(time_s: float) -> str:
 
 
 def _expected(kind: str, r: Rule) -> str:
-    parts = []
-    if r.lo is not None and r.hi is not None and not r.lo_open:
-        parts.append(f"in [{r.lo:g}, {r.hi:g}]")
-    else:
-        if r.lo is not None:
-            parts.append(f"{'>' if r.lo_open else '>='} {r.lo:g}")
-        if r.hi is not None:
-            parts.append(f"<= {r.hi:g}")
-    return " ".join([kind, *parts])
+    if r.lo is not None and r.hi is not None:
+        return f"{kind} in {'(' if r.lo_open else '['}{r.lo:g}, {r.hi:g}]"
+    if r.lo is not None:
+        return f"{kind} {'>' if r.lo_open else '>='} {r.lo:g}"
+    return f"{kind} <= {r.hi:g}" if r.hi is not None else kind
+
+
+def _show(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _in_range(v: float, r: Rule) -> bool:
@@ -133,29 +134,29 @@ def _value(tp, v: Any, r: Rule, where: str, src: str, path: str, si: bool) -> An
             raise InputError(f"{where} {exc}") from None
     if typing.get_origin(tp) is tuple and dataclasses.is_dataclass(typing.get_args(tp)[0]):
         if not isinstance(v, (list, tuple)):
-            raise InputError(f"{where} expected an array of tables, got {v!r}")
+            raise InputError(f"{where} expected an array of tables, got {_show(v)}")
         return tuple(_parse(typing.get_args(tp)[0], item, f"{path}[{k}]", src, si)
                      for k, item in enumerate(v))
     if dataclasses.is_dataclass(tp):
         return _parse(tp, v, path, src, si)
     if tp is bool:
         if not isinstance(v, bool):
-            raise InputError(f"{where} expected true or false, got {v!r}")
+            raise InputError(f"{where} expected true or false, got {_show(v)}")
         return v
     if tp is str:
         if not isinstance(v, str) or not v or (r.choices is not None and v not in r.choices):
             want = f"one of {', '.join(r.choices)}" if r.choices else "a non-empty string"
-            raise InputError(f"{where} expected {want}, got {v!r}")
+            raise InputError(f"{where} expected {want}, got {_show(v)}")
         return v
     if tp is int:
         if isinstance(v, bool) or not isinstance(v, int) or not _in_range(v, r):
-            raise InputError(f"{where} expected {_expected('an integer', r)}, got {v!r}")
+            raise InputError(f"{where} expected {_expected('an integer', r)}, got {_show(v)}")
         return v
     if tp is float:
         scale = 1.0 if si else r.scale
         x = v / r.scale if si and isinstance(v, (int, float)) else v
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not _in_range(x, r):
-            raise InputError(f"{where} expected {_expected('a number', r)}, got {v!r}")
+            raise InputError(f"{where} expected {_expected('a number', r)}, got {_show(v)}")
         return float(v) * scale
     raise TypeError(f"config field type {tp!r} is not supported")  # a programming error, not input
 
@@ -193,7 +194,7 @@ def _parse(cls: type, table: Any, path: str, src: str, si: bool = False, **extra
     """
     where = f"{src}: [{path}]" if path else f"{src}:"
     if not isinstance(table, Mapping):
-        raise InputError(f"{where} expected a table, got {table!r}")
+        raise InputError(f"{where} expected a table, got {_show(table)}")
     if cls in _BUILDERS:
         try:
             return _BUILDERS[cls](table)
@@ -208,7 +209,8 @@ def _parse(cls: type, table: Any, path: str, src: str, si: bool = False, **extra
     for key, f in keys.items():
         if key in table:
             sub = f"{path}.{key}" if path else key
-            values[f.name] = _value(hints[f.name], table[key], _rule_of(cls, f), f"{where} {key}:", src, sub, si)
+            at = f"{where} {key}:" if path else f"{src}: [{key}]"
+            values[f.name] = _value(hints[f.name], table[key], _rule_of(cls, f), at, src, sub, si)
         elif f.default is MISSING and f.default_factory is MISSING:
             raise InputError(f"{where} missing key {key!r}")
     try:
@@ -382,7 +384,7 @@ class OutputsConfig:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A whole scenario file; ``source`` (the file name) prefixes every error message."""
+    """A whole scenario file; ``source`` is the file name, which prefixes every error message."""
 
     meta: ScenarioMeta = rule(key="scenario")
     lines: tuple[LineConfig, ...] = rule()
@@ -393,30 +395,30 @@ class Scenario:
     dynamic: DynamicConfig = rule(DynamicConfig())
     plant: PlantConfig = rule(PlantConfig())
     outputs: OutputsConfig = rule(OutputsConfig())
-    source: str = field(default="<scenario>", compare=False, metadata={"internal": True})
+    source: str = field(default="<scenario>", compare=False, metadata={"internal": True})  # the file name
 
     def __post_init__(self) -> None:
-        src, m = self.source, self.meta
+        m = self.meta  # messages get the file name from _parse
         if not self.lines:
-            raise InputError(f"{src}: [lines] at least one line is required")
-        _unique(src, "lines", "id", [ln.line_id for ln in self.lines])
-        _unique(src, "chargers", "id", [c.charger_id for c in self.chargers])
-        _unique(src, "chargers", "location", [c.location for c in self.chargers])
+            raise InputError(f"[lines] at least one line is required")
+        _unique("lines", "id", [ln.line_id for ln in self.lines])
+        _unique("chargers", "id", [c.charger_id for c in self.chargers])
+        _unique("chargers", "location", [c.location for c in self.chargers])
         for i, ln in enumerate(self.lines):
             for j, b in enumerate(ln.headways):
                 if b.start_s < m.service_start_s or b.end_s > m.service_end_s:
-                    raise InputError(f"{src}: [lines[{i}].headways[{j}]] band {format_hhmm(b.start_s)}-"
+                    raise InputError(f"[lines[{i}].headways[{j}]] band {format_hhmm(b.start_s)}-"
                                      f"{format_hhmm(b.end_s)} lies outside the service window "
                                      f"{format_hhmm(m.service_start_s)}-{format_hhmm(m.service_end_s)}")
         if self.plant.fleet.ambient_temperature_c != m.ambient_temperature_c:
             if self.plant.fleet.ambient_temperature_c != FleetDistributions.ambient_temperature_c:
-                raise InputError(f"{src}: [plant.fleet] ambient_temperature_c: set it in [scenario] "
+                raise InputError(f"[plant.fleet] ambient_temperature_c: set it in [scenario] "
                                  f"(ambient_temperature_c = {self.plant.fleet.ambient_temperature_c:g})")
             # one source of truth: the plant's buses feel the scenario's weather
             fleet = dataclasses.replace(self.plant.fleet, ambient_temperature_c=m.ambient_temperature_c)
             object.__setattr__(self, "plant", dataclasses.replace(self.plant, fleet=fleet))
         if self.outputs.trace_every_s < m.step_length_s:
-            raise InputError(f"{src}: [outputs] trace_every_s: must be >= [scenario] step_length_s "
+            raise InputError(f"[outputs] trace_every_s: must be >= [scenario] step_length_s "
                              f"({m.step_length_s:g}), got {self.outputs.trace_every_s:g}")
 
     def to_dict(self) -> dict[str, Any]:
@@ -460,11 +462,11 @@ class Scenario:
         return Scenario.from_dict(data, self.source)
 
 
-def _unique(src: str, table: str, key: str, values: list[str]) -> None:
+def _unique(table: str, key: str, values: list[str]) -> None:
     seen = set()
     for i, v in enumerate(values):
         if v in seen:
-            raise InputError(f"{src}: [{table}[{i}]] {key}: duplicate {v!r}")
+            raise InputError(f"[{table}[{i}]] {key}: duplicate {v!r}")
         seen.add(v)
 
 
