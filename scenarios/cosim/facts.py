@@ -1,0 +1,52 @@
+"""What an operator plans a line with: the ECP's empty-road prediction of its round trip.
+
+The static schedule is planned before the day from each line's distance, its scheduled running
+time and a planned trip energy: the on-line ECP's prediction at the trip start on an empty road
+(eqs. 2-13 from rest at the terminal, nominal Table I parameters) for a typically loaded bus,
+plus the auxiliary (HVAC) energy the operator expects for the weather over the running time.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+import ecp
+from scenarios.instance import LineFacts
+from scenarios.plant import FleetDistributions, hvac_aux_power_w
+from sumo_nets.build import BuiltNetwork
+from sumo_nets.lines import line_route
+
+#: Passengers on board of a typical trip, for the planning mass.
+PLANNING_PASSENGERS = 20
+#: Scheduled dwell per intermediate stop on top of the empty-road driving time [s].
+PLANNED_DWELL_S = 20.0
+
+
+def planning_mass_kg(fleet: FleetDistributions) -> float:
+    """Mean empty mass plus a typical load [kg]."""
+    return float(np.mean(fleet.empty_mass_kg)) + PLANNING_PASSENGERS * fleet.passenger_mass_kg
+
+
+def planned_aux_power_w(fleet: FleetDistributions) -> float:
+    """The HVAC and auxiliary power the operator expects at the scenario's temperature [W]."""
+    return float(hvac_aux_power_w(fleet.ambient_temperature_c, base_w=fleet.aux_base_w,
+                                  heating_below_c=fleet.heating_below_c,
+                                  heating_w_per_k=fleet.heating_w_per_k,
+                                  cooling_above_c=fleet.cooling_above_c,
+                                  cooling_w_per_k=fleet.cooling_w_per_k))
+
+
+def line_facts(built: BuiltNetwork, line_id: str, fleet: FleetDistributions,
+               params: ecp.BusParams = ecp.BusParams()) -> LineFacts:
+    """Distance, running time and planned energy of one line's round trip.
+
+    Running time: the ECP's empty-road time (eq. 8) plus :data:`PLANNED_DWELL_S` per stop (a
+    scenario's ``running_time_min`` overrides it). Energy: the ECP's E_remaining from rest at
+    the terminal at :func:`planning_mass_kg`, plus :func:`planned_aux_power_w` over the
+    running time. No safety margin: the planner applies it.
+    """
+    route = line_route(built, line_id)
+    prof = ecp.predict_velocity(route, 0, 0.0, params)
+    n_stops = int(route.is_stop[1:-1].sum())
+    running = float(prof.time_s[-1]) + PLANNED_DWELL_S * n_stops
+    traction = ecp.remaining_energy_j(prof, planning_mass_kg(fleet), params)
+    return LineFacts(route.length_m, running, traction + planned_aux_power_w(fleet) * running)

@@ -1,0 +1,198 @@
+"""The main job: a service day in SUMO, planned statically and dispatched dynamically.
+
+    python -m scheduler.run [--scenario FILE] [--mode static|dynamic|both] [--traffic LEVEL]
+                            [--seed N] [--out DIR] [--until HH:MM]
+
+With no arguments it runs the built-in default scenario (``scenarios/default.toml``) in both
+modes and prints a side-by-side table. Writes into ``--out`` (default ``out/run``):
+``summary.json`` (one object per mode, the results contract), ``trips.parquet`` (one row per
+trip and mode), ``scenario.json`` (the resolved scenario and seed), per mode
+``trace_<mode>.parquet`` (per-step bus states and predictions), ``ecp_trips_<mode>.parquet``
+(per-trip prediction quality), and the plots ``soc_<mode>.png`` and ``gantt_<mode>.png``.
+Each mode's files are written as soon as it finishes. Exit status 0 on success, 2 on bad
+input (one line on stderr).
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ecp.errors import InputError
+
+SUMMARY_ORDER = ("trips_planned", "trips_served", "trips_cancelled", "late_departures_1min",
+                 "late_departures_3min", "mean_departure_delay_s", "p95_departure_delay_s",
+                 "buses_used", "spares_used", "min_soc", "bus_minutes_below_reserve",
+                 "stranded_buses", "energy_driven_kwh", "energy_charged_kwh", "charging_cost_eur",
+                 "deadhead_km", "wape_mean_percent")
+
+
+def _parse_args(argv):
+    ap = argparse.ArgumentParser(prog="python -m scheduler.run", description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", type=Path, default=None,
+                    help="scenario TOML file (default: the built-in scenarios/default.toml)")
+    ap.add_argument("--mode", choices=("static", "dynamic", "both"), default="both")
+    ap.add_argument("--traffic", default=None, help="none, light, medium or heavy (overrides the file)")
+    ap.add_argument("--seed", type=int, default=None, help="seed of every random draw (overrides the file)")
+    ap.add_argument("--out", type=Path, default=Path("out/run"))
+    ap.add_argument("--until", default=None, metavar="HH:MM",
+                    help="serve only the trips departing before this time")
+    return ap.parse_args(argv)
+
+
+def load(args):
+    """Scenario, network, problem instance and static plan for the arguments."""
+    from scenarios.config import default_scenario, load_scenario, parse_hhmm
+    from scenarios.cosim.facts import line_facts
+    from scenarios.instance import build_instance
+    from scheduler.model import Instance, Timetable
+    from scheduler.static_plan import plan_static
+    from sumo_nets.build import build_network
+
+    if args.scenario is not None and not args.scenario.is_file():
+        raise InputError(f"--scenario: {args.scenario}: file not found")
+    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    overrides = {k: v for k, v in (("traffic", args.traffic), ("seed", args.seed)) if v is not None}
+    if overrides:
+        scenario = scenario.replace(**overrides)
+    built = build_network(scenario.meta.network)
+    facts = {ln.line_id: line_facts(built, ln.line_id, scenario.plant.fleet) for ln in scenario.lines}
+    instance = build_instance(scenario, built, facts)
+    if args.until is not None:
+        until = parse_hhmm(args.until)
+        keep = tuple(t for t in instance.timetable.trips if t.departure_s < until)
+        if not keep:
+            raise InputError(f"--until: {args.until} is before the first departure")
+        instance = dataclasses.replace(instance, timetable=Timetable(keep))
+        assert isinstance(instance, Instance)
+    plan = plan_static(instance, scenario.planning.static_config(), scenario.planning.method)
+    return scenario, built, instance, plan
+
+
+def run_mode(mode, scenario, built, instance, plan, out: Path):
+    """One mode's day in SUMO; writes its files and returns its summary and trip table."""
+    from tqdm import tqdm
+
+    from scenarios.cosim.engine import Engine, EngineSetup
+    from scenarios.cosim.executor import run_day
+    from scheduler.dynamic import DynamicDispatcher
+    from scheduler.static_dispatch import StaticDispatcher
+
+    meta = scenario.meta
+    tt = instance.timetable
+    begin = float(tt.column("departure_s").min()) - 300.0
+    end = float(tt.column("arrival_s").max()) + 3 * 3600.0
+    setup = EngineSetup(built, len(instance.fleet.all_ids), meta.seed, meta.traffic, begin,
+                        float(tt.column("arrival_s").max()) + 3600.0, out / "work" / mode,
+                        step_length_s=meta.step_length_s,
+                        ambient_temperature_c=meta.ambient_temperature_c,
+                        initial_soc=instance.fleet.battery.initial_soc,
+                        trace_every_s=scenario.outputs.trace_every_s,
+                        sensors=scenario.plant.sensors, passengers=scenario.plant.passengers,
+                        fleet=scenario.plant.fleet)
+    if mode == "static":
+        dispatcher = StaticDispatcher(plan, instance, min_charge_s=scenario.planning.min_charge_s)
+    else:
+        dispatcher = DynamicDispatcher(instance, plan, scenario.dynamic)
+    t0 = time.perf_counter()
+    span = float(tt.column("arrival_s").max()) - begin
+    with Engine(setup) as engine, tqdm(total=round(span), desc=f"{mode:>7}", unit="sim s",
+                                       disable=None, leave=False) as bar:
+        def progress(now, _last=[begin]):
+            bar.update(max(min(now, begin + span) - _last[0], 0.0))
+            _last[0] = max(min(now, begin + span), _last[0])
+        run = run_day(engine, instance, dispatcher, end_s=end, seed=meta.seed,
+                      observe_interval_s=meta.observe_interval_s, traffic=meta.traffic,
+                      progress=progress)
+    wall = time.perf_counter() - t0
+    day, eng = run.day, run.engine
+    per_trip = day.per_trip.drop(columns=["wape_percent"])
+    if not eng.trips.empty:
+        q = eng.trips[["trip_id", "wape_percent", "pe_start_percent", "energy_consumed_kwh",
+                       "finished", "teleported"]].rename(columns={
+                           "energy_consumed_kwh": "traction_energy_measured_kwh",
+                           "finished": "drove_whole_route", "teleported": "teleported_by_sumo"})
+        per_trip = per_trip.merge(q, on="trip_id", how="left")
+    else:
+        per_trip["wape_percent"] = np.nan
+    summary = dict(day.summary)
+    wape = eng.trips["wape_percent"].dropna() if not eng.trips.empty else pd.Series([], dtype=float)
+    summary["wape_mean_percent"] = float(wape.mean()) if len(wape) else None
+    summary.update(seed=meta.seed, traffic=meta.traffic, mode=mode,
+                   plan_method=plan.method, plan_fleet_size=plan.fleet_size,
+                   plan_lower_bound=plan.lower_bound.value if plan.lower_bound else None,
+                   sumo_teleports=eng.teleports, sumo_collisions=eng.collisions,
+                   commands_rejected=len(day.rejected), wall_time_s=round(wall, 1))
+    out.mkdir(parents=True, exist_ok=True)
+    eng.trace.to_parquet(out / f"trace_{mode}.parquet")
+    eng.trips.to_parquet(out / f"ecp_trips_{mode}.parquet")
+    day.soc_series.to_parquet(out / f"soc_{mode}.parquet")
+    day.charging.to_parquet(out / f"charging_{mode}.parquet")
+    if scenario.outputs.plots:
+        from scheduler.plots import plot_gantt, plot_soc
+        plot_soc(day.soc_series, out / f"soc_{mode}.png", instance.fleet.battery.reserve_soc)
+        plot_gantt(day.per_trip, day.charging, out / f"gantt_{mode}.png")
+    return summary, per_trip
+
+
+def _jsonable(d: dict) -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, (np.integer,)):
+            v = int(v)
+        elif isinstance(v, (np.floating, float)):
+            v = None if not math.isfinite(float(v)) else float(v)
+        out[k] = v
+    return out
+
+
+def print_table(summaries: list[dict]) -> None:
+    modes = [s["mode"] for s in summaries]
+    width = max(len(k) for k in SUMMARY_ORDER) + 2
+    print(f"{'':{width}}" + "".join(f"{m:>12}" for m in modes))
+    for key in SUMMARY_ORDER:
+        cells = []
+        for s in summaries:
+            v = s.get(key)
+            cells.append(f"{'-':>12}" if v is None else
+                         f"{v:>12.2f}" if isinstance(v, float) else f"{v!s:>12}")
+        print(f"{key:{width}}" + "".join(cells))
+
+
+def main(argv=None) -> int:
+    args = _parse_args(argv)
+    try:
+        scenario, built, instance, plan = load(args)
+        out = args.out
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "scenario.json").write_text(json.dumps(
+            {"scenario": scenario.to_dict(), "seed": scenario.meta.seed,
+             "until": args.until, "plan": {"method": plan.method, "fleet_size": plan.fleet_size,
+                                           "status": plan.status}}, indent=2, default=str))
+        modes = ("static", "dynamic") if args.mode == "both" else (args.mode,)
+        summaries, trips = [], []
+        for mode in modes:
+            summary, per_trip = run_mode(mode, scenario, built, instance, plan, out)
+            summaries.append(_jsonable(summary))
+            trips.append(per_trip)
+            (out / "summary.json").write_text(json.dumps(summaries, indent=2))
+            pd.concat(trips, ignore_index=True).to_parquet(out / "trips.parquet")
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"scenario {scenario.meta.name!r}: {len(instance.timetable)} trips, traffic "
+          f"{scenario.meta.traffic}, seed {scenario.meta.seed}; static plan: {plan.fleet_size} "
+          f"buses ({plan.method}); results in {out}")
+    print_table(summaries)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
