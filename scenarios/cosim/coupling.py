@@ -182,14 +182,24 @@ class SumoSession:
         events = StepEvents(arrived, teleported, tuple(arrivals), self._teleports, self._collisions)
         return states, events
 
+    def step_only(self) -> None:
+        """Advance one step and read nothing back (bare SUMO, for baselines)."""
+        try:
+            libsumo.simulationStep()
+        except libsumo.TraCIException as exc:
+            raise SumoError(f"SUMO failed at t={self.time_s:.1f} s: {_first_line(exc)}") from None
+
     # ---------------------------------------------------------------- buses
     def add_bus(self, vehicle_id: str, route_id: str, *, depart_pos_m: float,
-                arrival_pos_m: float, type_id: str = "ebus") -> None:
-        """Insert a bus now on a route defined in the route files, and track it."""
+                arrival_pos_m: float, type_id: str = "ebus", track: bool = True) -> None:
+        """Insert a bus now on a route defined in the route files, and track it (``track``
+        False: SUMO drives it and nothing is read back, as for a baseline run)."""
         try:
             libsumo.vehicle.add(vehicle_id, route_id, typeID=type_id, depart="now",
                                 departLane="best", departPos=repr(float(depart_pos_m)),
                                 departSpeed="0", arrivalPos=repr(float(arrival_pos_m)))
+            if not track:
+                return
             libsumo.vehicle.subscribe(vehicle_id, _VARS)
         except libsumo.TraCIException as exc:
             raise SumoError(f"SUMO refused bus {vehicle_id!r} on route {route_id!r}: "

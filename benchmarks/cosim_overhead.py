@@ -1,0 +1,107 @@
+"""Cost of the co-simulation on top of SUMO, both measured in the same run.
+
+The built-in Adlershof network in light traffic with 20+ buses on its lines (departures every
+few minutes so that about 20 drive at once). Run 1: the whole co-simulation (SUMO with
+subscriptions, the plant for every bus, one OnlineECP per bus, trip records and the per-step
+trace). Run 2: bare SUMO with the same background traffic and the same bus departures, stepped
+with nothing read back. Prints JSON with both wall times (step loops only, start-up excluded)
+and their ratio.
+
+    python benchmarks/cosim_overhead.py [--buses 24] [--minutes 40] [--seed 1]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+TARGET_RATIO = 1.15
+
+
+def departures(lines, n_buses, begin_s, headway_s):
+    return [(begin_s + k * headway_s, lines[k % len(lines)]) for k in range(n_buses)]
+
+
+def run_cosim(built, deps, begin_s, end_s, seed, work, trace_every_s):
+    from scenarios.cosim.engine import Engine, EngineSetup
+
+    setup = EngineSetup(built, len(deps), seed, "light", begin_s, end_s, work,
+                        trace_every_s=trace_every_s)
+    with Engine(setup) as eng:
+        k = 0
+        active = []
+        t0 = time.perf_counter()
+        steps = 0
+        while eng.time_s < end_s:
+            while k < len(deps) and eng.time_s >= deps[k][0]:
+                eng.start_trip(k, deps[k][1], f"t{k}")
+                k += 1
+            eng.step()
+            active.append(sum(eng.on_trip(b) is not None for b in range(len(deps))))
+            steps += 1
+        wall = time.perf_counter() - t0
+        demand = eng.demand
+    return wall, steps, max(active), sum(active) / len(active), demand
+
+
+def run_bare(built, deps, begin_s, end_s, seed, work, demand_file):
+    from scenarios.cosim.coupling import SumoSession, write_bus_vtype
+
+    lines = {ln.line_id: ln for ln in built.lines}
+    vtype = write_bus_vtype(work / "ebus.rou.xml")
+    with SumoSession(built.net_file, [built.stops_file], [vtype, built.routes_file, demand_file],
+                     step_length_s=1.0, begin_s=begin_s, end_s=end_s + 3600, seed=seed) as s:
+        k = 0
+        t0 = time.perf_counter()
+        steps = 0
+        while s.time_s < end_s:
+            while k < len(deps) and s.time_s >= deps[k][0]:
+                ln = lines[deps[k][1]]
+                s.add_bus(f"t{k}", f"line_{ln.line_id}", depart_pos_m=ln.depart_pos_m,
+                          arrival_pos_m=ln.arrival_pos_m, track=False)
+                k += 1
+            s.step_only()
+            steps += 1
+        return time.perf_counter() - t0, steps
+
+
+def main(argv=None) -> int:
+    from sumo_nets.build import build_network
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--buses", type=int, default=24)
+    ap.add_argument("--minutes", type=float, default=40.0)
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args(argv)
+    built = build_network("adlershof")
+    begin = 7 * 3600.0
+    end = begin + args.minutes * 60.0
+    deps = departures(("X1", "X2", "X3"), args.buses, begin + 10.0, 60.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        cosim, steps, peak, mean_active, demand = run_cosim(built, deps, begin, end, args.seed,
+                                                            work / "cosim", 1.0)
+        cosim_nt, _, _, _, _ = run_cosim(built, deps, begin, end, args.seed, work / "cosim_nt", 0.0)
+        bare, bare_steps = run_bare(built, deps, begin, end, args.seed, work, demand.file)
+    out = {
+        "benchmark": "cosim_overhead", "network": "adlershof", "traffic": "light",
+        "background_trips": demand.n_trips, "buses": args.buses, "seed": args.seed,
+        "simulated_s": args.minutes * 60.0, "steps": steps,
+        "buses_driving_peak": peak, "buses_driving_mean": round(mean_active, 1),
+        "bare_sumo_s": round(bare, 3), "cosim_s": round(cosim, 3),
+        "cosim_without_trace_s": round(cosim_nt, 3),
+        "ratio": round(cosim / bare, 3), "ratio_without_trace": round(cosim_nt / bare, 3),
+        "overhead_per_step_ms": round((cosim - bare) / steps * 1e3, 3),
+        "target_ratio": TARGET_RATIO, "meets_target": cosim / bare <= TARGET_RATIO,
+    }
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
