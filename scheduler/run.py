@@ -66,7 +66,10 @@ def load(args):
     facts = {ln.line_id: line_facts(built, ln.line_id, scenario.plant.fleet) for ln in scenario.lines}
     instance = build_instance(scenario, built, facts)
     if args.until is not None:
-        until = parse_hhmm(args.until)
+        try:
+            until = parse_hhmm(args.until)
+        except ValueError as exc:
+            raise InputError(f"--until: {exc}") from None
         keep = tuple(t for t in instance.timetable.trips if t.departure_s < until)
         if not keep:
             raise InputError(f"--until: {args.until} is before the first departure")
@@ -96,7 +99,7 @@ def run_mode(mode, scenario, built, instance, plan, out: Path):
                         initial_soc=instance.fleet.battery.initial_soc,
                         trace_every_s=scenario.outputs.trace_every_s,
                         sensors=scenario.plant.sensors, passengers=scenario.plant.passengers,
-                        fleet=scenario.plant.fleet)
+                        fleet=scenario.plant.fleet, bus_ids=instance.fleet.all_ids)
     if mode == "static":
         dispatcher = StaticDispatcher(plan, instance, min_charge_s=scenario.planning.min_charge_s)
     else:

@@ -66,8 +66,11 @@ class EngineSetup:
     sensors: SensorParams = SensorParams(current_location="traction_inverter")
     passengers: PassengerDemand = PassengerDemand()
     fleet: Optional[FleetDistributions] = None
+    bus_ids: Optional[tuple[str, ...]] = None  #: names of the buses (default bus_000, ...)
 
     def __post_init__(self) -> None:
+        if self.bus_ids is not None and len(self.bus_ids) != self.n_buses:
+            raise InputError(f"EngineSetup.bus_ids: {len(self.bus_ids)} names for {self.n_buses} buses")
         if not (isinstance(self.n_buses, int) and self.n_buses >= 1):
             raise InputError(f"EngineSetup.n_buses: must be an integer >= 1, got {self.n_buses!r}")
         if not (math.isfinite(self.begin_s) and math.isfinite(self.end_s) and self.end_s > self.begin_s):
@@ -102,7 +105,7 @@ class Engine:
         self._offsets: dict = {}
         dist = setup.fleet or FleetDistributions(ambient_temperature_c=setup.ambient_temperature_c)
         self.buses = draw_fleet(setup.n_buses, setup.seed, dist)
-        self.bus_ids = tuple(f"bus_{k:03d}" for k in range(setup.n_buses))
+        self.bus_ids = setup.bus_ids or tuple(f"bus_{k:03d}" for k in range(setup.n_buses))
         ox, oy = built.net_offset_m
         self.projection = Projection(built.proj_parameter, offset_x_m=ox, offset_y_m=oy)
         self.plant = Plant(self.buses, self.projection.to_lonlat, sensors=setup.sensors,
