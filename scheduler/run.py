@@ -47,36 +47,51 @@ def _parse_args(argv):
     return ap.parse_args(argv)
 
 
-def load(args):
-    """Scenario, network, problem instance and static plan for the arguments."""
-    from scenarios.config import default_scenario, load_scenario, parse_hhmm
+def prepare(scenario, until: str | None = None):
+    """Network, problem instance and static plan of a scenario (optionally cut at ``until``)."""
+    from scenarios.config import parse_hhmm
     from scenarios.cosim.facts import line_facts
     from scenarios.instance import build_instance
-    from scheduler.model import Instance, Timetable
+    from scheduler.model import Timetable
     from scheduler.static_plan import plan_static
     from sumo_nets.build import build_network
 
-    if args.scenario is not None and not args.scenario.is_file():
-        raise InputError(f"--scenario: {args.scenario}: file not found")
-    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
-    overrides = {k: v for k, v in (("traffic", args.traffic), ("seed", args.seed)) if v is not None}
-    if overrides:
-        scenario = scenario.replace(**overrides)
     built = build_network(scenario.meta.network)
     facts = {ln.line_id: line_facts(built, ln.line_id, scenario.plant.fleet) for ln in scenario.lines}
     instance = build_instance(scenario, built, facts)
-    if args.until is not None:
+    if until is not None:
         try:
-            until = parse_hhmm(args.until)
+            cut = parse_hhmm(until)
         except ValueError as exc:
             raise InputError(f"--until: {exc}") from None
-        keep = tuple(t for t in instance.timetable.trips if t.departure_s < until)
+        keep = tuple(t for t in instance.timetable.trips if t.departure_s < cut)
         if not keep:
-            raise InputError(f"--until: {args.until} is before the first departure")
+            raise InputError(f"--until: {until} is before the first departure")
         instance = dataclasses.replace(instance, timetable=Timetable(keep))
-        assert isinstance(instance, Instance)
     plan = plan_static(instance, scenario.planning.static_config(), scenario.planning.method)
     return scenario, built, instance, plan
+
+
+def run_scenario(scenario, out: Path, modes=("static", "dynamic"), until: str | None = None):
+    """Run a scenario in the given modes; writes ``out`` and returns (summaries, trip table).
+
+    Each mode's files are written as soon as it finishes, so a run that fails part-way keeps
+    the modes it finished.
+    """
+    scenario, built, instance, plan = prepare(scenario, until)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scenario.json").write_text(json.dumps(
+        {"scenario": scenario.to_dict(), "seed": scenario.meta.seed, "until": until,
+         "plan": {"method": plan.method, "fleet_size": plan.fleet_size, "status": plan.status}},
+        indent=2, default=str))
+    summaries, trips = [], []
+    for mode in modes:
+        summary, per_trip = run_mode(mode, scenario, built, instance, plan, out)
+        summaries.append(_jsonable(summary))
+        trips.append(per_trip)
+        (out / "summary.json").write_text(json.dumps(summaries, indent=2))
+        pd.concat(trips, ignore_index=True).to_parquet(out / "trips.parquet")
+    return summaries, pd.concat(trips, ignore_index=True), instance, plan
 
 
 def run_mode(mode, scenario, built, instance, plan, out: Path):
@@ -172,27 +187,22 @@ def print_table(summaries: list[dict]) -> None:
 def main(argv=None) -> int:
     args = _parse_args(argv)
     try:
-        scenario, built, instance, plan = load(args)
-        out = args.out
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "scenario.json").write_text(json.dumps(
-            {"scenario": scenario.to_dict(), "seed": scenario.meta.seed,
-             "until": args.until, "plan": {"method": plan.method, "fleet_size": plan.fleet_size,
-                                           "status": plan.status}}, indent=2, default=str))
+        from scenarios.config import default_scenario, load_scenario
+
+        if args.scenario is not None and not args.scenario.is_file():
+            raise InputError(f"--scenario: {args.scenario}: file not found")
+        scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+        overrides = {k: v for k, v in (("traffic", args.traffic), ("seed", args.seed)) if v is not None}
+        if overrides:
+            scenario = scenario.replace(**overrides)
         modes = ("static", "dynamic") if args.mode == "both" else (args.mode,)
-        summaries, trips = [], []
-        for mode in modes:
-            summary, per_trip = run_mode(mode, scenario, built, instance, plan, out)
-            summaries.append(_jsonable(summary))
-            trips.append(per_trip)
-            (out / "summary.json").write_text(json.dumps(summaries, indent=2))
-            pd.concat(trips, ignore_index=True).to_parquet(out / "trips.parquet")
+        summaries, _, instance, plan = run_scenario(scenario, args.out, modes, args.until)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"scenario {scenario.meta.name!r}: {len(instance.timetable)} trips, traffic "
           f"{scenario.meta.traffic}, seed {scenario.meta.seed}; static plan: {plan.fleet_size} "
-          f"buses ({plan.method}); results in {out}")
+          f"buses ({plan.method}); results in {args.out}")
     print_table(summaries)
     return 0
 

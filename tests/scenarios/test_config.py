@@ -65,9 +65,9 @@ def test_default_scenario_values():
     assert (m.network, m.seed, m.traffic, m.ambient_temperature_c) == ("adlershof", 1, "light", 0.0)
     assert (m.service_start_s, m.service_end_s) == (6 * 3600.0, 9.5 * 3600.0)
     assert [ln.line_id for ln in s.lines] == ["X1", "X2", "X3"]
-    assert s.lines[2].running_time_s == 26 * 60.0
+    assert s.lines[2].running_time_s == 35 * 60.0
     assert [b.headway_s for b in s.lines[0].headways] == [900.0, 600.0, 900.0]
-    assert (f.buses, f.spares, f.capacity_j, f.initial_soc) == (8, 1, 288 * 3.6e6, 0.40)
+    assert (f.buses, f.spares, f.capacity_j, f.initial_soc) == (9, 1, 288 * 3.6e6, 0.40)
     (c,) = s.chargers
     assert (c.location, c.power_w, c.points) == ("ADL", 150e3, 2)
     assert [(b.start_s / 3600, b.eur_per_kwh) for b in s.tariff.bands][:3] == [(0, 0.18), (6, 0.24), (7, 0.32)]
@@ -75,7 +75,7 @@ def test_default_scenario_values():
     # the plant's buses feel the scenario's weather
     assert s.plant.fleet.ambient_temperature_c == 0.0 and s.plant.fleet.heating_w_per_k == 600.0
     assert s.planning.static_config() == StaticPlanConfig(safety_margin=1.15, arrival_buffer_soc=0.03,
-                                                          min_charge_s=300.0, milp_time_limit_s=30.0)
+                                                          min_charge_s=300.0, milp_time_limit_s=10.0)
 
 
 def test_text_and_file_give_the_same_scenario(tmp_path):

@@ -67,7 +67,7 @@ def test_default_instance_trips_by_hand(built):
 def test_default_instance_fleet_chargers_tariff(built):
     inst = build_instance(default_scenario(), built, FACTS)
     f, b = inst.fleet, inst.fleet.battery
-    assert (f.n_buses, f.n_spares, f.depot) == (8, 1, "ADL")
+    assert (f.n_buses, f.n_spares, f.depot) == (9, 1, "ADL")
     assert (b.capacity_j, b.soc_min, b.soc_max, b.reserve_soc, b.initial_soc) == (288 * 3.6e6, 0.10, 0.95, 0.30, 0.40)
     (c,) = inst.chargers
     assert (c.charger_id, c.location, c.power_w, c.points, c.cv_threshold_soc, c.efficiency) == \
