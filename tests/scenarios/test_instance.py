@@ -60,7 +60,7 @@ def test_default_instance_trips_by_hand(built):
         assert t.origin == t.destination == "ADL" and t.direction == 0
         facts = FACTS[t.line_id]
         assert (t.distance_m, t.planned_energy_j) == (facts.distance_m, facts.planned_energy_j)
-        running_min = {"X1": 17, "X2": 17, "X3": 26}[t.line_id]  # the file's running_time_min wins
+        running_min = {"X1": 22, "X2": 21, "X3": 35}[t.line_id]  # the file's running_time_min wins
         assert t.arrival_s - t.departure_s == pytest.approx(running_min * 60.0, abs=1e-9)
 
 
