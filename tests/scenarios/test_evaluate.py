@@ -1,0 +1,40 @@
+"""The evaluation command through real SUMO: one level, one seed, one line, a short window."""
+import pandas as pd
+import pytest
+
+from scenarios.evaluate import main
+
+pytestmark = pytest.mark.sumo
+
+
+def test_evaluate_writes_the_table_and_resumes(tmp_path, capsys):
+    argv = ["--levels", "none", "--seeds", "1", "--lines", "X2", "--window-min", "5",
+            "--workers", "1", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    table = pd.read_csv(tmp_path / "wape_by_level.csv")
+    assert list(table["traffic"]) == ["none"] and int(table["trips"].iloc[0]) == 1
+    row = table.iloc[0]
+    assert 0 < row["wape_mean_percent"] < 40 and 0 < row["baseline_wape_mean_percent"] < 40
+    assert row["paper_wape_percent"] == 3.1
+    for name in ("trips.parquet", "wape_by_level.png", "fig6_none.png", "fig7_none.png",
+                 "runs/none-s1.parquet"):
+        assert (tmp_path / name).stat().st_size > 0
+    trips = pd.read_parquet(tmp_path / "trips.parquet")
+    assert {"wape_percent", "pe_start_percent", "energy_per_km_kwh", "traffic", "seed",
+            "baseline_wape_percent", "line_id", "bus_id"} <= set(trips.columns)
+    # a second call finds the run on disk and recomputes the same table without SUMO
+    capsys.readouterr()
+    assert main(argv) == 0
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "wape_by_level.csv"), table)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--levels", "jam"], "--levels: unknown level 'jam'"),
+    (["--lines", "X9"], "--lines: line 'X9' not in network 'adlershof'"),
+    (["--network", "atlantis"], "atlantis"),
+    (["--start", "7h"], "--start: expected HH:MM"),
+])
+def test_bad_arguments(argv, message, tmp_path, capsys):
+    assert main(argv + ["--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err
