@@ -109,3 +109,45 @@ def remaining_energy(d, seg_len, q, backward, forward, triangle, roll, suffix, s
             return energy + suffix[j], time + suffix_time[j]
         v_prev = v
     return energy, time
+
+
+@njit(cache=True, nogil=True)
+def free_suffix(v_seg, accel, dt, dd, grade, mass, meff, aero, cr, g_acc, aux,
+                cells, v0, sv, smax, f0, sf, tmax, nf1):
+    """Suffix sums of the state-free profile's segment energies [J] (n,) and the per-segment
+    rolling (plus grade) force [N] (n-1,) for one mass: the work of
+    :meth:`ecp.online.OnlineECP._mass_terms`, in the operation order of
+    :func:`ecp.energy.segment_energy_j` and :meth:`ecp.loss.LossMap.__call__` so that the
+    numbers are the numpy path's. ``grade`` of size 0 means a flat route."""
+    m = v_seg.size
+    suffix = np.empty(m + 1)
+    roll = np.empty(m)
+    flat = grade.size == 0
+    acc = 0.0
+    suffix[m] = 0.0
+    mg = mass * g_acc
+    roll_flat = cr * mass * g_acc
+    for k in range(m - 1, -1, -1):
+        v = v_seg[k]
+        f = meff * mass * accel[k] + aero * v * v
+        if flat:
+            f = f + roll_flat
+            roll[k] = roll_flat
+        else:
+            g = grade[k]
+            f = f + mg * (cr + g) * (1.0 / math.sqrt(1.0 + g * g))
+            roll[k] = mg * (cr + g) / math.sqrt(1.0 + g * g)
+        s = (v - v0) * sv
+        s = min(max(s, 0.0), smax)
+        t = (f - f0) * sf
+        t = min(max(t, 0.0), tmax)
+        i = int(s)
+        j = int(t)
+        s -= i
+        t -= j
+        c = i * nf1 + j
+        loss = ((cells[c, 3] * t + cells[c, 2]) * s + cells[c, 0]) + cells[c, 1] * t
+        acc += (f * v + loss + aux) * dt[k]
+        suffix[k] = acc
+    return suffix, roll
+

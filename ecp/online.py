@@ -97,8 +97,11 @@ class OnlineECP:
                              if isinstance(loss, LossMap) else None)
         self._triangle_s = triangle_time_s(self.tables.seg_len_m, params.accel_limit_mps2,
                                            params.decel_limit_mps2)
-        _, _, free_dt = segment_kinematics(self.tables.d_m, self._free_speed,
-                                           params.accel_limit_mps2, params.decel_limit_mps2)
+        free_v, free_a, free_dt = segment_kinematics(self.tables.d_m, self._free_speed,
+                                                     params.accel_limit_mps2,
+                                                     params.decel_limit_mps2)
+        self._free_kinematics = (free_v, free_a, free_dt, self.tables.seg_len_m,
+                                 np.empty(0) if self._seg_grade is None else self._seg_grade)
         self._suffix_time = np.concatenate([np.cumsum(free_dt[::-1])[::-1], [0.0]])
         self._suffix_cache: "OrderedDict[float, tuple]" = OrderedDict()
         self._mass: Optional[float] = initial_mass_kg
@@ -270,6 +273,15 @@ class OnlineECP:
         hit = self._suffix_cache.get(mass_kg)
         if hit is not None:
             return hit
+        p = self.params
+        if self._kernel_loss is not None:
+            # a stopped bus registers a new (noisy) ECAS weight every step: one compiled pass
+            hit = _kernels.free_suffix(*self._free_kinematics, float(mass_kg),
+                                       p.effective_mass_factor, p.aero_coef_kg_per_m,
+                                       p.rolling_coef, GRAVITY_MPS2, p.aux_power_w,
+                                       *self._kernel_loss)
+            self._remember(mass_kg, hit)
+            return hit
         t = self.tables
         e = segment_energy_j(t.d_m, self._free_speed, mass_kg, self.params, self._seg_grade)
         suffix = np.concatenate([np.cumsum(e[::-1])[::-1], [0.0]])
@@ -279,10 +291,13 @@ class OnlineECP:
         else:
             roll = mass_kg * GRAVITY_MPS2 * (self.params.rolling_coef + g) / np.sqrt(1.0 + g * g)
         hit = (suffix, roll)
+        self._remember(mass_kg, hit)
+        return hit
+
+    def _remember(self, mass_kg: float, hit: tuple) -> None:
         self._suffix_cache[mass_kg] = hit
         if len(self._suffix_cache) > 8:
             self._suffix_cache.popitem(last=False)
-        return hit
 
     @property
     def energy_consumed_j(self) -> float:

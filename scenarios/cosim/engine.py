@@ -122,6 +122,10 @@ class Engine:
         n = setup.n_buses
         first = self.route(next(iter(self.lines)))
         self._xy = np.column_stack([np.full(n, first.x_m[0]), np.full(n, first.y_m[0])])
+        # numba loads its compiled kernels on their first call (~0.5 s): pay it here, not in
+        # the first step of the run
+        OnlineECP(first, setup.ecp_params).update_xy(setup.begin_s, first.x_m[0], first.y_m[0],
+                                                      0.0, 600.0, 0.0, 15000.0, True)
         self._trip: list[Optional[TripLog]] = [None] * n
         self._bus_of_vehicle: dict[str, int] = {}
         self.charger_power_w = np.zeros(n)
