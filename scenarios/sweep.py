@@ -370,6 +370,8 @@ def read_results(out: Path) -> tuple[pd.DataFrame, pd.DataFrame, list[dict]]:
         point = {k: v for k, v in rec["point"]}
         for s in rec["summaries"]:
             rows.append({"run_id": rec["run_id"], **point, **s, "seed": rec["seed"],
+                         "fleet_buses": rec["scenario"]["fleet"]["buses"],
+                         "fleet_spares": rec["scenario"]["fleet"]["spares"],
                          "run_wall_s": rec["wall_s"]})
         trips.append(t)
     failures = [json.loads(p.read_text()) for p in sorted((Path(out) / "failures").glob("*.json"))]
