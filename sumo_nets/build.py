@@ -6,6 +6,12 @@ SUMO net it names into three files SUMO reads (the net, an additional file of
 the resolved lines for :func:`sumo_nets.lines.load_lines`. The build is
 deterministic and cached by a hash of the input bytes and this code.
 
+Networks built from real data that a user's clone does not have (``monaco``:
+MoST's OpenStreetMap extracts in ``<repo>/../shared/data/most``) are listed in
+:data:`DATA_NETWORKS`; :mod:`sumo_nets.monaco` turns them into the same
+:class:`NetworkSpec` with complete round-trip edge lists, and this module
+writes the same files for them.
+
 The via edges of a line are expanded to a full edge list by a deterministic
 Dijkstra on travel time for vClass ``bus`` (ties broken by edge id) that
 penalises service roads and U-turns, so the lines stay on the named streets.
@@ -31,6 +37,7 @@ from sumo_nets.lines import BusLine, BusStop, load_lines
 
 __all__ = [
     "BuiltNetwork",
+    "DATA_NETWORKS",
     "NETWORKS",
     "build_network",
     "known_networks",
@@ -41,6 +48,8 @@ __all__ = [
 _PKG_DIR = Path(__file__).resolve().parent
 #: Built-in networks: name -> line data file.
 NETWORKS: Mapping[str, Path] = {"adlershof": _PKG_DIR / "adlershof" / "lines.toml"}
+#: Networks built from ``<repo>/../shared/data`` by their own module: name -> module.
+DATA_NETWORKS: Mapping[str, str] = {"monaco": "sumo_nets.monaco"}
 
 # Bump when the output format or routing changes (the source bytes of this
 # module are hashed too; the constant documents intent).
@@ -94,6 +103,12 @@ class NetworkSpec:
     stops: tuple[StopSpec, ...]
     lines: tuple[LineSpec, ...]
     source_file: Path
+    #: True when ``via_edges`` already list every edge of the round trip (no routing).
+    routed: bool = False
+    #: Extra inputs of the cache key (besides ``source_file`` and ``net_path``).
+    extra_inputs: tuple[Path, ...] = ()
+    #: What the manifest names as the net's source; default: its path under SUMO_HOME.
+    source_net: str = ""
 
 
 @dataclass(frozen=True)
@@ -144,9 +159,18 @@ class BuiltNetwork:
         raise InputError(f"network {self.name!r}: unknown line {line_id!r} (known: {known})")
 
 
+def _data_module(name: str):
+    import importlib
+
+    return importlib.import_module(DATA_NETWORKS[name])
+
+
 def known_networks() -> tuple[str, ...]:
-    """Names of the built-in networks, sorted."""
-    return tuple(sorted(NETWORKS))
+    """Names of the networks that can be built here, sorted.
+
+    A :data:`DATA_NETWORKS` entry is listed only where its data exists.
+    """
+    return tuple(sorted([*NETWORKS, *(n for n in DATA_NETWORKS if _data_module(n).data_available())]))
 
 
 def _sumo_home() -> Path:
@@ -177,14 +201,19 @@ def _take(table: Mapping[str, Any], where: str, required: dict[str, type], optio
     return out
 
 
-def network_spec(name: str) -> NetworkSpec:
+def network_spec(name: str, cache_dir: str | os.PathLike | None = None) -> NetworkSpec:
     """Parse the line data of the built-in network ``name``.
+
+    For a :data:`DATA_NETWORKS` entry this builds its net (cached under
+    ``cache_dir``, see :func:`build_network`) and matches its lines.
 
     Raises
     ------
     InputError
         Unknown name (the message lists the known names) or malformed data.
     """
+    if name in DATA_NETWORKS:
+        return _data_module(name).network_spec(cache_dir)
     if name not in NETWORKS:
         raise InputError(f"unknown network {name!r} (known: {', '.join(known_networks())})")
     path = NETWORKS[name]
@@ -308,8 +337,15 @@ def _bus_lane(edge):
     raise InputError(f"edge {edge.getID()!r} has no lane allowing buses")
 
 
+def _check_connected(net, line_id: str, edges) -> tuple[str, ...]:
+    for a, b in zip(edges, edges[1:]):
+        if net.getEdge(b) not in net.getEdge(a).getAllowedOutgoing(_VCLASS):
+            raise InputError(f"line {line_id}: edge {b!r} does not follow {a!r} for buses")
+    return tuple(edges)
+
+
 def _resolve_line(net, spec: NetworkSpec, ln: LineSpec) -> BusLine:
-    edges = route_via(net, ln.via_edges)
+    edges = _check_connected(net, ln.line_id, ln.via_edges) if spec.routed else route_via(net, ln.via_edges)
     by_id = {s.stop_id: s for s in spec.stops}
     stops = []
     idx, last_pos = 0, -math.inf
@@ -380,7 +416,9 @@ def _location(net) -> dict:
 
 def _inputs_digest(spec: NetworkSpec) -> str:
     code = [Path(__file__).read_bytes(), (_PKG_DIR / "lines.py").read_bytes(), _CODE_VERSION.encode()]
-    return content_hash([spec.name.encode(), spec.source_file.read_bytes(), spec.net_path.read_bytes(), *code])
+    extra = [p.read_bytes() for p in spec.extra_inputs]
+    return content_hash([spec.name.encode(), spec.source_file.read_bytes(), spec.net_path.read_bytes(), *code,
+                         *extra])
 
 
 def _from_dir(name: str, directory: Path, from_cache: bool) -> BuiltNetwork:
@@ -415,8 +453,18 @@ def build_network(name: str, cache_dir: str | os.PathLike | None = None) -> Buil
         Unknown name (message lists the known names), malformed line data,
         or a line that buses cannot drive.
     """
-    spec = network_spec(name)
-    digest = _inputs_digest(spec)
+    if name in DATA_NETWORKS:
+        # a cache hit must not need netconvert: the module keys the entry on its raw data
+        mod = _data_module(name)
+        digest = mod.inputs_digest(content_hash, [Path(__file__).read_bytes(), (_PKG_DIR / "lines.py").read_bytes(),
+                                                  _CODE_VERSION.encode()])
+        directory = entry_dir(name, digest, cache_dir)
+        if (directory / "manifest.json").is_file():
+            return _from_dir(name, directory, from_cache=True)
+        spec = mod.network_spec(cache_dir)
+    else:
+        spec = network_spec(name)
+        digest = _inputs_digest(spec)
     directory = entry_dir(name, digest, cache_dir)
     if (directory / "manifest.json").is_file():
         return _from_dir(name, directory, from_cache=True)
@@ -437,7 +485,7 @@ def build_network(name: str, cache_dir: str | os.PathLike | None = None) -> Buil
             "name": name,
             "description": spec.description,
             "inputs_sha256": digest,
-            "source_net": str(spec.net_path.relative_to(_sumo_home())),
+            "source_net": spec.source_net or str(spec.net_path.relative_to(_sumo_home())),
             "net_file": "net.net.xml",
             "stops_file": "stops.add.xml",
             "routes_file": "lines.rou.xml",

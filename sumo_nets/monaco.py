@@ -524,3 +524,166 @@ def build_monaco(data_dir: os.PathLike | str | None, out_dir: os.PathLike | str)
             t.replace(p)
     report = pd.read_csv(report_file, keep_default_na=False)
     return MonacoNetwork(net_files, busstops, lines_file, report)
+
+
+# ------------------------------------------------------------ round-trip lines for sumo_nets.build
+#: Where the public original of ``../shared/data/most`` lives (named in the missing-data message).
+MOST_ORIGIN = "github.com/lcodeca/MoSTScenario, folder tools/data (commit b29b2f65)"
+#: Longest connecting bus path accepted where a line's two directions do not meet, m.
+MAX_CONNECTION_M = 1200.0
+#: Dwell at each intermediate stop, s (the Adlershof lines' default).
+DWELL_S = 7.0
+
+
+@dataclass(frozen=True)
+class RoundTripSpec:
+    """How a real line's round trip is made from two OSM relations (one per direction).
+
+    The trip is ``outbound`` then ``inbound``; where the end of one direction is not the
+    start of the other, the least-cost bus path between the two stops joins them.
+    ``terminal`` says where the trip starts and ends (buses lay over and charge there):
+    ``"outbound_first"`` (the outbound's first stop) or ``"inbound_last"``.
+    """
+
+    line_id: str
+    outbound: str
+    inbound: str
+    terminal: str
+    why: str
+
+    def __post_init__(self) -> None:
+        if self.terminal not in ("outbound_first", "inbound_last"):
+            raise InputError(f"RoundTripSpec {self.line_id}: terminal must be 'outbound_first' or "
+                             f"'inbound_last', got {self.terminal!r}")
+
+
+#: The real CAM lines as round trips. Lines 4, 5, 6 meet exactly at both ends; 1, 2 and 3 end on
+#: the opposite side of the road (or a stop further on) at one or both ends and get a short
+#: connecting path. The terminal is where the connection is needed (a terminal loop) or, for
+#: 3, 4 and 6, Fontvieille - Centre Commercial, which the three lines share.
+ROUND_TRIPS: tuple[RoundTripSpec, ...] = (
+    RoundTripSpec("1", "1:SaintRoman", "1:Monaco", "outbound_first",
+                  "meets at Saint-Roman; 220 m loop round the Rocher at Monaco Ville"),
+    RoundTripSpec("2", "2:Jardin", "2:Monaco", "outbound_first",
+                  "1.06 km turn at Jardin Exotique (stops on both sides of the road); 220 m loop at Monaco Ville"),
+    RoundTripSpec("3", "3:Otto", "3:Fontvieille", "inbound_last",
+                  "750 m turn at Hector Otto; 140 m from Centre Commercial to Port de Fontvieille"),
+    RoundTripSpec("4", "4:SaintRoman", "4:Fontvieille", "outbound_first", "meets at both ends"),
+    RoundTripSpec("5", "5:Hopital", "5:Larvotto", "outbound_first", "meets at both ends"),
+    RoundTripSpec("6", "6:Larvotto", "6:Fontvieille", "outbound_first", "meets at both ends"),
+)
+#: Real lines with no round trip, and why.
+LEFT_OUT: dict[str, str] = {
+    "100": ("Lignes d'Azur 100 (Nice - Menton) is cut by the extract at different stops per direction "
+            "(Marche towards Menton, Saint-Joseph towards Nice) and no bus path joins them inside it"),
+}
+
+
+def most_data_dir() -> Path:
+    """``<repo>/../shared/data/most`` (whether or not it exists)."""
+    return Path(__file__).resolve().parents[1].parent / "shared" / "data" / "most"
+
+
+def _data_files(data: Path) -> list[Path]:
+    return [data / "network.osm", data / "pt.osm", *(data / "typemap" / t for t in MONACO_TYPEMAPS)]
+
+
+def data_available() -> bool:
+    """True when every input file of the Monaco build is present."""
+    return all(p.is_file() for p in _data_files(most_data_dir()))
+
+
+def _require_data() -> Path:
+    data = most_data_dir()
+    missing = [p for p in _data_files(data) if not p.is_file()]
+    if missing:
+        raise InputError(f"network 'monaco' needs MoST's Monaco OSM data in {data} ({missing[0].name} is "
+                         f"missing); the public original is {MOST_ORIGIN}")
+    return data
+
+
+def inputs_digest(content_hash, code: list[bytes]) -> str:
+    """Cache key of the built network: the raw data, this module and the build code."""
+    data = _require_data()
+    parts = [b"monaco", Path(__file__).read_bytes(), (Path(__file__).parent / "osm_import.py").read_bytes(), *code]
+    return content_hash(parts + [p.read_bytes() for p in _data_files(data)])
+
+
+def _join(net, edges: list[str], stops: list[dict], nxt_edges: list[str], nxt_stops: list[dict],
+          where: str) -> tuple[list[str], list[dict], float]:
+    """Append a direction (or a lone stop) to a round trip; returns the connection length, m."""
+    from sumo_nets.build import _bus_path
+
+    last, first = stops[-1], nxt_stops[0]
+    if last["id"] == first["id"]:
+        return edges + nxt_edges[1:], stops + nxt_stops[1:], 0.0
+    if last["edge"] == first["edge"] and first["end_pos_m"] > last["end_pos_m"]:
+        return edges + nxt_edges[1:], stops + nxt_stops, first["end_pos_m"] - last["end_pos_m"]
+    path = _bus_path(net, last["edge"], first["edge"])
+    conn_m = (net.getEdge(last["edge"]).getLength() - last["end_pos_m"]
+              + sum(net.getEdge(e).getLength() for e in path[1:-1]) + first["end_pos_m"])
+    if conn_m > MAX_CONNECTION_M:
+        raise InputError(f"{where}: {last['name']} -> {first['name']} needs a {conn_m:.0f} m connection "
+                         f"(more than {MAX_CONNECTION_M:.0f} m)")
+    return edges + path[1:] + nxt_edges[1:], stops + nxt_stops, conn_m
+
+
+def round_trip(net, rt: RoundTripSpec, by_ref: dict) -> tuple[list[str], list[dict], list[float]]:
+    """Edges and stop calls of one round trip (terminal first and last) and its connection lengths, m."""
+    for ref in (rt.outbound, rt.inbound):
+        if ref not in by_ref:
+            raise InputError(f"Monaco line {rt.line_id}: relation {ref!r} not in pt.osm")
+        if by_ref[ref]["unmatched_stops"]:
+            raise InputError(f"Monaco line {rt.line_id}: relation {ref!r} has unmatched stops")
+    a, b = by_ref[rt.outbound], by_ref[rt.inbound]
+    where = f"Monaco line {rt.line_id}"
+    edges, stops, c1 = _join(net, list(a["edges"]), list(a["stops"]), list(b["edges"]), list(b["stops"]), where)
+    if rt.terminal == "outbound_first":
+        term = a["stops"][0]
+        edges, stops, c2 = _join(net, edges, stops, [term["edge"]], [term], where)
+        return edges, stops, [c1, c2]
+    term = b["stops"][-1]
+    edges, stops, c0 = _join(net, [term["edge"]], [term], edges, stops, where)
+    return edges, stops, [c0, c1]
+
+
+def network_spec(cache_dir=None):
+    """The Monaco network as a :class:`sumo_nets.build.NetworkSpec` of round-trip lines.
+
+    Builds the net (netconvert, cached in ``<cache root>/imports``) and the stop matching,
+    then joins each :data:`ROUND_TRIPS` entry's two directions.
+
+    Raises
+    ------
+    InputError
+        The data folder is absent (the message names it and the public original).
+    """
+    import sumolib
+
+    from sumo_nets.build import LineSpec, NetworkSpec, StopSpec
+    from sumo_nets.cache import cache_root
+
+    data = _require_data()
+    m = build_monaco(data, cache_root(cache_dir) / "imports")
+    doc = json.loads(m.lines_file.read_text(encoding="utf-8"))
+    by_ref = {ln["id"]: ln for ln in doc["lines"]}
+    net = sumolib.net.readNet(str(m.network.net_file), withInternal=True)
+    stop_specs: dict[str, StopSpec] = {}
+    lines = []
+    for rt in ROUND_TRIPS:
+        edges, stops, conns = round_trip(net, rt, by_ref)
+        for s in stops:
+            stop_specs.setdefault(s["id"], StopSpec(s["id"], s["name"] or f"OSM node {s['osm_node']}", s["edge"],
+                                                    s["end_pos_m"], round(s["end_pos_m"] - s["start_pos_m"], 2)))
+        a, b = by_ref[rt.outbound], by_ref[rt.inbound]
+        term = stops[0]
+        name = a["name"].replace("→", "↔")
+        desc = (f"{a['name']} + {b['name']}; terminal {term['name']}; {rt.why} "
+                f"(connections {', '.join(f'{c:.0f} m' for c in conns)})")
+        lines.append(LineSpec(rt.line_id, name, desc, tuple(edges), tuple(s["id"] for s in stops), term["id"],
+                              term["id"], DWELL_S))
+    stop_list = tuple(stop_specs[k] for k in sorted(stop_specs))
+    return NetworkSpec("monaco", "Monaco (MoST OpenStreetMap extract, real CAM lines 1-6 as round trips, "
+                       "lane elevation)", m.network.net_file, stop_list, tuple(lines), data / "pt.osm",
+                       routed=True, extra_inputs=tuple(_data_files(data)),
+                       source_net="../shared/data/most/network.osm via netconvert (MoST type maps, --osm.elevation)")
