@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import subprocess
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -30,8 +31,8 @@ os.environ.setdefault("PROJ_LIB", str(_SUMO_HOME / "data" / "proj"))
 import libsumo  # noqa: E402
 
 _VARS = (libsumo.VAR_SPEED, libsumo.VAR_ACCELERATION, libsumo.VAR_POSITION, libsumo.VAR_SLOPE,
-         libsumo.VAR_ROUTE_INDEX, libsumo.VAR_LANEPOSITION, libsumo.VAR_STOPSTATE,
-         libsumo.VAR_DISTANCE)
+         libsumo.VAR_STOPSTATE, libsumo.VAR_DISTANCE)
+_SPEED, _ACCEL, _POSITION, _SLOPE, _STOPSTATE, _DISTANCE = _VARS
 _STOPPED, _AT_BUS_STOP = 1, 16  # bits of VAR_STOPSTATE
 _INVALID = libsumo.INVALID_DOUBLE_VALUE
 
@@ -57,8 +58,6 @@ class BusStates:
     x_m: np.ndarray
     y_m: np.ndarray
     grade: np.ndarray
-    route_index: np.ndarray
-    lane_pos_m: np.ndarray
     stopped_at_bus_stop: np.ndarray
     odometer_m: np.ndarray  #: distance driven since insertion (SUMO's own, over junctions too)
 
@@ -122,6 +121,8 @@ class SumoSession:
         self._stopped: dict[str, bool] = {}
         self._teleports = 0
         self._collisions = 0
+        #: wall time spent inside SUMO's own step so far [s] (for overhead benchmarks)
+        self.sumo_wall_s = 0.0
         try:
             libsumo.start(args)
         except libsumo.TraCIException as exc:
@@ -136,7 +137,9 @@ class SumoSession:
     def step(self) -> tuple[BusStates, StepEvents]:
         """Advance one step; return the tracked buses' states and the step's events."""
         try:
+            t0 = time.perf_counter()
             libsumo.simulationStep()
+            self.sumo_wall_s += time.perf_counter() - t0
             results = libsumo.vehicle.getAllSubscriptionResults()
             arrived_all = libsumo.simulation.getArrivedIDList()
             teleported_all = libsumo.simulation.getStartingTeleportIDList()
@@ -151,41 +154,29 @@ class SumoSession:
         # a bus added but not yet inserted (lane full) reports invalid values: not there yet
         ids = tuple(v for v in self._tracked
                     if v in results and results[v][libsumo.VAR_SPEED] != _INVALID)
-        n = len(ids)
-        speed = np.empty(n)
-        accel = np.empty(n)
-        x = np.empty(n)
-        y = np.empty(n)
-        slope = np.empty(n)
-        ridx = np.empty(n, dtype=np.int64)
-        lpos = np.empty(n)
-        odo = np.empty(n)
-        at_stop = np.zeros(n, dtype=bool)
-        arrivals = []
-        for k, v in enumerate(ids):
-            r = results[v]
-            speed[k] = r[libsumo.VAR_SPEED]
-            accel[k] = r[libsumo.VAR_ACCELERATION]
-            x[k], y[k] = r[libsumo.VAR_POSITION]
-            slope[k] = r[libsumo.VAR_SLOPE]
-            ridx[k] = r[libsumo.VAR_ROUTE_INDEX]
-            lpos[k] = r[libsumo.VAR_LANEPOSITION]
-            odo[k] = r[libsumo.VAR_DISTANCE]
-            st = r[libsumo.VAR_STOPSTATE]
-            now = bool(st & _STOPPED) and bool(st & _AT_BUS_STOP)
-            at_stop[k] = now
-            if now and not self._stopped.get(v, False):
-                arrivals.append((v, self._current_stop(v)))
-            self._stopped[v] = now
-        states = BusStates(ids, np.maximum(speed, 0.0), accel, x, y, np.tan(np.radians(slope)),
-                           ridx, lpos, at_stop, odo)
+        rows = [results[v] for v in ids]
+        speed = np.array([r[_SPEED] for r in rows], dtype=float)
+        accel = np.array([r[_ACCEL] for r in rows], dtype=float)
+        xy = np.array([r[_POSITION] for r in rows], dtype=float).reshape(-1, 2)
+        slope = np.array([r[_SLOPE] for r in rows], dtype=float)
+        odo = np.array([r[_DISTANCE] for r in rows], dtype=float)
+        stop_state = np.array([r[_STOPSTATE] for r in rows], dtype=np.int64)
+        at_stop = ((stop_state & _STOPPED) != 0) & ((stop_state & _AT_BUS_STOP) != 0)
+        stopped = self._stopped
+        arrivals = [(ids[k], self._current_stop(ids[k])) for k in np.flatnonzero(at_stop).tolist()
+                    if not stopped[ids[k]]]
+        stopped.update(zip(ids, at_stop.tolist()))
+        states = BusStates(ids, np.maximum(speed, 0.0), accel, xy[:, 0].copy(), xy[:, 1].copy(),
+                           np.tan(np.radians(slope)), at_stop, odo)
         events = StepEvents(arrived, teleported, tuple(arrivals), self._teleports, self._collisions)
         return states, events
 
     def step_only(self) -> None:
         """Advance one step and read nothing back (bare SUMO, for baselines)."""
         try:
+            t0 = time.perf_counter()
             libsumo.simulationStep()
+            self.sumo_wall_s += time.perf_counter() - t0
         except libsumo.TraCIException as exc:
             raise SumoError(f"SUMO failed at t={self.time_s:.1f} s: {_first_line(exc)}") from None
 
