@@ -1,0 +1,209 @@
+"""Sweeps: parsing, run ids, and real runs (SUMO, local and on a real dask LocalCluster).
+
+The SUMO sweep is 2 grid points (charger power 150 / 300 kW) x 1 seed of the default scenario
+cut at 06:20 (4 trips per mode); each run takes about 20 s.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from ecp.errors import InputError
+from scenarios.config import default_scenario
+from scenarios.sweep import apply_overrides, load_sweep, main, read_results, read_run
+
+REPO = Path(__file__).resolve().parents[2]
+TINY = """
+[sweep]
+name = "tiny"
+base = "default"
+seeds = [1]
+until = "06:20"
+
+[grid]
+"chargers.power_kw" = [150.0, 300.0]
+
+[set]
+"outputs.trace_every_s" = 10.0
+"""
+VOLATILE = ("wall_time_s", "run_wall_s")  # timings differ between runs, nothing else may
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def _comparable(out: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    summary, trips, _ = read_results(out)
+    summary = summary.drop(columns=list(VOLATILE)).sort_values(["run_id", "mode"]).reset_index(drop=True)
+    trips = trips.sort_values(["run_id", "mode", "trip_id"]).reset_index(drop=True)
+    return summary, trips
+
+
+# ------------------------------------------------------------------ parsing (no SUMO)
+def test_grid_times_seeds_and_stable_ids(tmp_path):
+    f = _write(tmp_path / "s.toml", TINY.replace("seeds = [1]", "seeds = [1, 2, 3]"))
+    sweep = load_sweep(f)
+    assert len(sweep.runs) == 2 * 3
+    assert {(dict(r.point)["chargers.power_kw"], r.seed) for r in sweep.runs} == {
+        (p, s) for p in (150.0, 300.0) for s in (1, 2, 3)}
+    assert [r.run_id for r in load_sweep(f).runs] == [r.run_id for r in sweep.runs]
+    assert len({r.run_id for r in sweep.runs}) == 6
+    # the seed and the charger power reach the resolved scenario, in SI
+    r = next(r for r in sweep.runs if r.seed == 2 and dict(r.point)["chargers.power_kw"] == 300.0)
+    assert r.scenario["meta"]["seed"] == 2
+    assert all(c["power_w"] == pytest.approx(300e3) for c in r.scenario["chargers"])
+    # a different until is a different result: a different id
+    other = load_sweep(_write(tmp_path / "t.toml", TINY.replace('"06:20"', '"06:30"')))
+    assert not {x.run_id for x in other.runs} & {x.run_id for x in sweep.runs}
+
+
+def test_base_relative_to_sweep_file(tmp_path):
+    (tmp_path / "sc").mkdir()
+    text = (REPO / "scenarios" / "default.toml").read_text().replace("seed = 1 ", "seed = 5 ")
+    _write(tmp_path / "sc" / "mine.toml", text)
+    (tmp_path / "sw").mkdir()
+    f = _write(tmp_path / "sw" / "s.toml", TINY.replace('base = "default"', 'base = "../sc/mine.toml"'))
+    sweep = load_sweep(f)
+    assert sweep.base == "../sc/mine.toml" and len(sweep.runs) == 2
+
+
+def test_apply_overrides_chargers_and_replace_keys():
+    sc = apply_overrides(default_scenario(), {"chargers.power_kw": 50.0, "chargers.points": 3,
+                                              "fleet.buses": 7, "traffic": "heavy"})
+    assert [c.power_w for c in sc.chargers] == [50e3] and [c.points for c in sc.chargers] == [3]
+    assert sc.fleet.buses == 7 and sc.meta.traffic == "heavy"
+
+
+BAD = {
+    "unknown sweep key": ('[sweep]\nname="x"\nseeds=[1]\nseedz=[2]\n[grid]\ntraffic=["light"]\n', "seedz"),
+    "unknown table": ('[sweep]\nname="x"\nseeds=[1]\n[grids]\ntraffic=["light"]\n', "grids"),
+    "seeds wrong type": ('[sweep]\nname="x"\nseeds=["a"]\n[grid]\ntraffic=["light"]\n', "seeds"),
+    "negative seed": ('[sweep]\nname="x"\nseeds=[-1]\n[grid]\ntraffic=["light"]\n', "seeds"),
+    "missing name": ('[sweep]\nseeds=[1]\n[grid]\ntraffic=["light"]\n', "name"),
+    "bad mode": ('[sweep]\nname="x"\nseeds=[1]\nmodes=["fast"]\n[grid]\ntraffic=["light"]\n', "modes"),
+    "bad until": ('[sweep]\nname="x"\nseeds=[1]\nuntil="6h"\n[grid]\ntraffic=["light"]\n', "until"),
+    "missing base": ('[sweep]\nname="x"\nseeds=[1]\nbase="nope.toml"\n[grid]\ntraffic=["light"]\n', "nope.toml"),
+    "empty grid": ('[sweep]\nname="x"\nseeds=[1]\n[grid]\n', "[grid]"),
+    "grid not a list": ('[sweep]\nname="x"\nseeds=[1]\n[grid]\ntraffic="light"\n', "traffic"),
+    "unknown traffic": ('[sweep]\nname="x"\nseeds=[1]\n[grid]\ntraffic=["light","jam"]\n', "jam"),
+    "out of range": ('[sweep]\nname="x"\nseeds=[1]\n[grid]\n"fleet.buses"=[9, 0]\n', "fleet.buses"),
+    "wrong type": ('[sweep]\nname="x"\nseeds=[1]\n[grid]\n"fleet.buses"=[9.5]\n', "fleet.buses"),
+    "unknown key": ('[sweep]\nname="x"\nseeds=[1]\n[grid]\n"fleet.bussess"=[9]\n', "bussess"),
+    "unknown charger key": ('[sweep]\nname="x"\nseeds=[1]\n[grid]\n"chargers.kw"=[9.0]\n', "kw"),
+    "unquoted dotted key": ('[sweep]\nname="x"\nseeds=[1]\n[grid]\nfleet.buses=[9]\n', "fleet"),
+    "seed in grid": ('[sweep]\nname="x"\nseeds=[1]\n[grid]\nseed=[1, 2]\n', "seed"),
+    "duplicate value": ('[sweep]\nname="x"\nseeds=[1]\n[grid]\ntraffic=["light","light"]\n', "duplicate"),
+    "not toml": ('[sweep\n', "TOML"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_sweep_files_one_line_messages(tmp_path, case):
+    text, word = BAD[case]
+    f = _write(tmp_path / "bad.toml", text)
+    with pytest.raises(InputError) as exc:
+        load_sweep(f)
+    msg = str(exc.value)
+    assert "\n" not in msg and (msg.startswith("bad.toml") or msg.startswith(str(f))), msg
+    assert word in msg, msg
+
+
+def test_cli_bad_input_exits_2_with_one_line(tmp_path, capsys):
+    f = _write(tmp_path / "bad.toml", BAD["out of range"][0])
+    assert main([str(f), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "bad.toml" in err and "fleet.buses" in err
+    assert main([str(tmp_path / "missing.toml")]) == 2
+    assert main([str(_write(tmp_path / "ok.toml", TINY)), "--scheduler", "localhost:1"]) == 2
+    assert not (tmp_path / "o").exists()
+
+
+# ------------------------------------------------------------------ real SUMO runs
+@pytest.fixture(scope="module")
+def tiny_file(tmp_path_factory) -> Path:
+    return _write(tmp_path_factory.mktemp("sweepfile") / "tiny.toml", TINY)
+
+
+@pytest.fixture(scope="module")
+def local_out(tiny_file, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("local")
+    assert main([str(tiny_file), "--out", str(out), "--workers", "2"]) == 0
+    return out
+
+
+@pytest.mark.sumo
+def test_local_sweep_writes_one_file_per_run(local_out, tiny_file):
+    sweep = load_sweep(tiny_file)
+    files = sorted(p.stem for p in (local_out / "runs").glob("*.parquet"))
+    assert files == sorted(r.run_id for r in sweep.runs)
+    rec, trips = read_run(local_out / "runs" / f"{sweep.runs[0].run_id}.parquet")
+    assert rec["seed"] == 1 and rec["scenario"]["meta"]["seed"] == 1
+    assert [s["mode"] for s in rec["summaries"]] == ["static", "dynamic"]
+    assert set(trips["mode"]) == {"static", "dynamic"} and (trips["run_id"] == rec["run_id"]).all()
+    summary = pd.read_csv(local_out / "summary.csv")
+    assert len(summary) == 4 and (summary["trips_planned"] == 4).all()
+    assert not list(local_out.glob("runs/*.tmp")) and not (local_out / "failures").exists()
+    # re-running skips every finished run
+    t0 = time.perf_counter()
+    assert main([str(tiny_file), "--out", str(local_out)]) == 0
+    assert time.perf_counter() - t0 < 10.0
+
+
+@pytest.mark.sumo
+def test_dask_cluster_gives_the_same_results(local_out, tiny_file, tmp_path):
+    import distributed
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        assert main([str(tiny_file), "--out", str(tmp_path), "--scheduler", cluster.scheduler_address]) == 0
+    a, b = _comparable(local_out), _comparable(tmp_path)
+    pd.testing.assert_frame_equal(a[0], b[0])
+    pd.testing.assert_frame_equal(a[1], b[1])
+
+
+@pytest.mark.sumo
+def test_killed_sweep_resumes_to_the_same_results(local_out, tiny_file, tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.Popen([sys.executable, "-m", "scenarios.sweep", str(tiny_file), "--out", str(tmp_path),
+                             "--workers", "1"], cwd=REPO, env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while not list((tmp_path / "runs").glob("*.parquet")) and time.monotonic() < deadline:
+            assert proc.poll() is None, "the sweep ended before writing its first run"
+            time.sleep(0.2)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its worker processes, as a kill would
+        proc.wait()
+    assert len(list((tmp_path / "runs").glob("*.parquet"))) == 1
+    assert main([str(tiny_file), "--out", str(tmp_path), "--workers", "1"]) == 0
+    a, b = _comparable(local_out), _comparable(tmp_path)
+    pd.testing.assert_frame_equal(a[0], b[0])
+    pd.testing.assert_frame_equal(a[1], b[1])
+
+
+@pytest.mark.sumo
+def test_failed_run_is_recorded_and_the_others_finish(tmp_path, capsys):
+    # a depot the sweep parser cannot check (stops need the network): fails when the run
+    # builds its instance, in the worker
+    text = TINY.replace('"chargers.power_kw" = [150.0, 300.0]', '"fleet.depot" = ["NOWHERE", "ADL"]')
+    f = _write(tmp_path / "fail.toml", text)
+    out = tmp_path / "out"
+    assert main([str(f), "--out", str(out), "--workers", "2"]) == 1
+    fails = list((out / "failures").glob("*.json"))
+    assert len(fails) == 1
+    rec = json.loads(fails[0].read_text())
+    assert "NOWHERE" in rec["error"] and "\n" not in rec["error"] and rec["point"] == [["fleet.depot", "NOWHERE"]]
+    done = list((out / "runs").glob("*.parquet"))
+    assert len(done) == 1 and read_run(done[0])[0]["point"] == [["fleet.depot", "ADL"]]
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["failed"] == 1
