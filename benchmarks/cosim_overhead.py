@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import sys
 import tempfile
 import time
@@ -46,7 +47,8 @@ def run_cosim(built, deps, begin_s, end_s, seed, work, trace_every_s):
             steps += 1
         wall = time.perf_counter() - t0
         demand = eng.demand
-    return wall, steps, max(active), sum(active) / len(active), demand
+        sumo_s = eng.sumo.sumo_wall_s
+    return wall, steps, max(active), sum(active) / len(active), demand, sumo_s
 
 
 def run_bare(built, deps, begin_s, end_s, seed, work, demand_file):
@@ -77,27 +79,43 @@ def main(argv=None) -> int:
     ap.add_argument("--buses", type=int, default=24)
     ap.add_argument("--minutes", type=float, default=40.0)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--repeat", type=int, default=1)
     args = ap.parse_args(argv)
     built = build_network("adlershof")
     begin = 7 * 3600.0
     end = begin + args.minutes * 60.0
     deps = departures(("X1", "X2", "X3"), args.buses, begin + 10.0, 60.0)
+    runs = []
     with tempfile.TemporaryDirectory() as tmp:
-        work = Path(tmp)
-        cosim, steps, peak, mean_active, demand = run_cosim(built, deps, begin, end, args.seed,
-                                                            work / "cosim", 1.0)
-        cosim_nt, _, _, _, _ = run_cosim(built, deps, begin, end, args.seed, work / "cosim_nt", 0.0)
-        bare, bare_steps = run_bare(built, deps, begin, end, args.seed, work, demand.file)
+        for r in range(max(args.repeat, 1)):
+            work = Path(tmp) / f"r{r}"
+            cosim, steps, peak, mean_active, demand, sumo_in = run_cosim(
+                built, deps, begin, end, args.seed, work / "cosim", 1.0)
+            cosim_nt, _, _, _, _, sumo_in_nt = run_cosim(built, deps, begin, end, args.seed,
+                                                          work / "cosim_nt", 0.0)
+            bare, _ = run_bare(built, deps, begin, end, args.seed, work, demand.file)
+            runs.append(dict(bare=bare, cosim=cosim, cosim_nt=cosim_nt, in_run=cosim / sumo_in,
+                             in_run_nt=cosim_nt / sumo_in_nt, ratio=cosim / bare,
+                             ratio_nt=cosim_nt / bare, sumo_in=sumo_in,
+                             over=(cosim - sumo_in) / steps * 1e3,
+                             over_bare=(cosim - bare) / steps * 1e3,
+                             over_nt=(cosim_nt - sumo_in_nt) / steps * 1e3))
+    med = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
     out = {
         "benchmark": "cosim_overhead", "network": "adlershof", "traffic": "light",
         "background_trips": demand.n_trips, "buses": args.buses, "seed": args.seed,
-        "simulated_s": args.minutes * 60.0, "steps": steps,
+        "simulated_s": args.minutes * 60.0, "steps": steps, "repeats": len(runs),
         "buses_driving_peak": peak, "buses_driving_mean": round(mean_active, 1),
-        "bare_sumo_s": round(bare, 3), "cosim_s": round(cosim, 3),
-        "cosim_without_trace_s": round(cosim_nt, 3),
-        "ratio": round(cosim / bare, 3), "ratio_without_trace": round(cosim_nt / bare, 3),
-        "overhead_per_step_ms": round((cosim - bare) / steps * 1e3, 3),
-        "target_ratio": TARGET_RATIO, "meets_target": cosim / bare <= TARGET_RATIO,
+        "bare_sumo_s": round(med["bare"], 3), "cosim_s": round(med["cosim"], 3),
+        "cosim_without_trace_s": round(med["cosim_nt"], 3),
+        "sumo_step_in_cosim_s": round(med["sumo_in"], 3),
+        "ratio": round(med["ratio"], 3), "ratio_without_trace": round(med["ratio_nt"], 3),
+        "ratio_in_run": round(med["in_run"], 3),
+        "ratio_in_run_without_trace": round(med["in_run_nt"], 3),
+        "overhead_vs_bare_per_step_ms": round(med["over_bare"], 3),
+        "overhead_in_run_per_step_ms": round(med["over"], 3),
+        "overhead_in_run_per_step_without_trace_ms": round(med["over_nt"], 3),
+        "target_ratio": TARGET_RATIO, "meets_target": med["ratio"] <= TARGET_RATIO,
     }
     print(json.dumps(out, indent=2))
     return 0

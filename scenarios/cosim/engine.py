@@ -216,16 +216,18 @@ class Engine:
         self.last_truth = truth
         traction_j = truth.traction_power_w * dt
         battery_j = truth.step_energy_j
-        dist_true = np.zeros(len(idx))
-        for k, b in enumerate(idx):
-            log = self._trip[b]
-            est = log.ecp.update(t, sig.gps_lon_deg[b], sig.gps_lat_deg[b], sig.speed_mps[b],
-                                 sig.hv_voltage_v[b], sig.hv_current_a[b], sig.ecas_weight_kg[b],
-                                 bool(sig.standstill[b]), bool(sig.kneeling[b]),
-                                 bool(sig.accelerator_pressed[b]))
-            d = float(states.odometer_m[k])
-            dist_true[k] = d
-            log.add(t, d, est, float(traction_j[b]), float(battery_j[b]))
+        # the buses on a trip, as plain floats once: numpy scalar indexing per bus and signal
+        # cost more than the update itself
+        cols = [a[idx].tolist() for a in (sig.gps_lon_deg, sig.gps_lat_deg, sig.speed_mps,
+                                          sig.hv_voltage_v, sig.hv_current_a, sig.ecas_weight_kg,
+                                          sig.standstill, sig.kneeling, sig.accelerator_pressed,
+                                          traction_j, battery_j)]
+        dist_true = states.odometer_m.astype(float)
+        trips = self._trip
+        for b, d, lon, lat, v, u, i, m, still, kneel, pedal, e_trac, e_bat in zip(
+                idx.tolist(), dist_true.tolist(), *cols):
+            log = trips[b]
+            log.add(t, d, log.ecp.update(t, lon, lat, v, u, i, m, still, kneel, pedal), e_trac, e_bat)
         if self.setup.trace_every_s > 0 and t >= self._next_trace and len(idx):
             self._record(t, idx, states, dist_true, truth)
             self._next_trace = t + self.setup.trace_every_s

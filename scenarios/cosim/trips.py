@@ -14,6 +14,7 @@ from ecp.online import ECPFlag
 J_PER_KWH = 3.6e6
 #: A bus that leaves SUMO further than this from its route's end did not finish the trip [m].
 _UNFINISHED_M = 30.0
+_OFF_ROUTE = int(ECPFlag.OFF_ROUTE)  # a plain int: IntFlag's operators are slow per step
 
 
 @dataclass
@@ -48,7 +49,7 @@ class TripLog:
         self.energy_consumed_j.append(est.energy_consumed_j)
         self.time_remaining_s.append(est.time_remaining_s)
         self.flag_bits |= est.flag_bits
-        if est.flag_bits & ECPFlag.OFF_ROUTE:
+        if est.flag_bits & _OFF_ROUTE:
             self.off_route_steps += 1
         self.traction_true_j += traction_j
         self.battery_true_j += battery_j

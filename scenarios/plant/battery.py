@@ -78,6 +78,7 @@ class BatteryParams:
     cv_start_soc: float = 0.8
     capacity_as: float = field(init=False)
     _cum_energy_per_soc_v: np.ndarray = field(init=False, repr=False)
+    _curve: tuple = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         o = "BatteryParams"
@@ -109,18 +110,25 @@ class BatteryParams:
         object.__setattr__(self, "_cum_energy_per_soc_v", cum)
         object.__setattr__(self, "capacity_as",
                            float(self.nominal_energy_j / (self.series_cells * cum[-1])))
+        # per-step path: the OCV grid as arrays (np.interp would convert the tuples on every
+        # call) and the temperature factor of the resistance, which is a constant of the pack
+        soc.setflags(write=False)
+        volts.setflags(write=False)
+        r_temp = self.resistance_ohm * np.exp(self.resistance_temp_coef_per_k
+                                              * (25.0 - self.temperature_c))
+        object.__setattr__(self, "_curve", (soc, volts, r_temp))
 
     # --- curves -------------------------------------------------------------------------
     def ocv_v(self, soc) -> np.ndarray:
         """Pack open-circuit voltage [V] at ``soc`` [-] (piecewise linear in SOC)."""
-        return self.series_cells * np.interp(soc, self.ocv_soc, self.ocv_cell_v)
+        grid, volts, _ = self._curve
+        return self.series_cells * np.interp(soc, grid, volts)
 
     def resistance(self, soc) -> np.ndarray:
         """Pack internal resistance [Ohm] at ``soc`` [-] and the pack temperature."""
         s = np.asarray(soc, dtype=float)
-        low = np.clip((self.low_soc_threshold - s) / self.low_soc_threshold, 0.0, 1.0)
-        temp = np.exp(self.resistance_temp_coef_per_k * (25.0 - self.temperature_c))
-        return self.resistance_ohm * temp * (1.0 + self.low_soc_resistance_gain * low)
+        low = np.minimum(np.maximum((self.low_soc_threshold - s) / self.low_soc_threshold, 0.0), 1.0)
+        return self._curve[2] * (1.0 + self.low_soc_resistance_gain * low)
 
     def stored_energy_j(self, soc) -> np.ndarray:
         """Chemical energy above empty, ``Q n_s integral_0^soc U_ocv,cell`` [J]."""
@@ -135,7 +143,7 @@ class BatteryParams:
     def charge_limit_w(self, soc) -> np.ndarray:
         """Largest charging power the battery accepts at its terminals [W], >= 0 (CC-CV taper)."""
         s = np.asarray(soc, dtype=float)
-        taper = np.clip((1.0 - s) / (1.0 - self.cv_start_soc), 0.0, 1.0)
+        taper = np.minimum(np.maximum((1.0 - s) / (1.0 - self.cv_start_soc), 0.0), 1.0)
         return self.max_charge_power_w * taper
 
 
@@ -180,7 +188,7 @@ def _limit_power(params: BatteryParams, soc, ocv, res, power):
     # Eps: never sit exactly at the discriminant's zero, where rounding could flip its sign.
     deliverable = deliverable * (1.0 - 1e-12)
     accept = params.charge_limit_w(soc)
-    return np.clip(power, -accept, deliverable)
+    return np.minimum(np.maximum(power, -accept), deliverable)  # np.clip, without its wrapper
 
 
 def battery_step(params: BatteryParams, soc, power_w, dt_s: float) -> BatteryStep:
@@ -202,24 +210,25 @@ def battery_step(params: BatteryParams, soc, power_w, dt_s: float) -> BatterySte
     check_number("battery_step", "dt_s", dt_s, low=0, low_open=True)
     s0 = np.asarray(soc, dtype=float)
     p_req = np.asarray(power_w, dtype=float)
-    if not np.all(np.isfinite(p_req)):
+    if not np.isfinite(p_req).all():
         raise InputError("battery_step.power_w: contains NaN or infinite values")
-    if np.any((s0 < 0) | (s0 > 1)) or not np.all(np.isfinite(s0)):
+    if not (s0.min(initial=0.0) >= 0.0 and s0.max(initial=1.0) <= 1.0):  # NaN fails too
         raise InputError("battery_step.soc: must be finite and in [0, 1]")
     q = params.capacity_as
     # Predictor at the start SOC, corrector at the mid-step SOC.
     ocv0, r0 = params.ocv_v(s0), params.resistance(s0)
     i0 = current_from_power(_limit_power(params, s0, ocv0, r0, p_req), ocv0, r0)
-    s_mid = np.clip(s0 - 0.5 * i0 * dt_s / q, 0.0, 1.0)
+    s_mid = np.minimum(np.maximum(s0 - 0.5 * i0 * dt_s / q, 0.0), 1.0)
     ocv, res = params.ocv_v(s_mid), params.resistance(s_mid)
     p = _limit_power(params, s_mid, ocv, res, p_req)
     current = current_from_power(p, ocv, res)
     # An empty or full pack: the current that lands exactly on the bound.
-    current = np.clip(current, (s0 - 1.0) * q / dt_s, s0 * q / dt_s)
-    s1 = np.clip(s0 - current * dt_s / q, 0.0, 1.0)
+    current = np.minimum(np.maximum(current, (s0 - 1.0) * q / dt_s), s0 * q / dt_s)
+    s1 = np.minimum(np.maximum(s0 - current * dt_s / q, 0.0), 1.0)
     u = ocv - res * current
     p_out = u * current
-    limited = ~np.isclose(p_out, p_req, rtol=1e-9, atol=1e-6)
+    # np.isclose(p_out, p_req, rtol=1e-9, atol=1e-6) for finite values, without its overhead
+    limited = np.abs(p_out - p_req) > 1e-6 + 1e-9 * np.abs(p_req)
     return BatteryStep(soc=s1, current_a=current, terminal_voltage_v=u, ocv_v=ocv,
                        power_w=p_out, internal_loss_w=res * current * current,
                        power_limited=limited)

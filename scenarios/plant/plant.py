@@ -64,7 +64,7 @@ class SumoState:
                 raise InputError(f"SumoState.{f.name}: must be a 1-D array over buses, got shape {arr.shape}")
             if kind is float:
                 arr = arr.astype(float, copy=False)
-                if not np.all(np.isfinite(arr)):
+                if not np.isfinite(arr).all():
                     raise InputError(f"SumoState.{f.name}: contains NaN or infinite values")
             elif arr.dtype != bool:
                 raise InputError(f"SumoState.{f.name}: must be a boolean array, got dtype {arr.dtype}")
@@ -72,9 +72,9 @@ class SumoState:
             if arr.size != n:
                 raise InputError(f"SumoState.{f.name}: has {arr.size} buses, speed_mps has {n}")
             object.__setattr__(self, f.name, arr)
-        if np.any(self.speed_mps < 0):
+        if (self.speed_mps < 0).any():
             raise InputError("SumoState.speed_mps: must be >= 0")
-        if np.any(np.abs(self.slope_deg) >= 45):
+        if (np.abs(self.slope_deg) >= 45).any():
             raise InputError("SumoState.slope_deg: must be within (-45, 45) degrees")
 
 
@@ -223,7 +223,7 @@ class Plant:
             charger = np.zeros(n)
         else:
             charger = np.asarray(charger_power_w, dtype=float)
-            if charger.shape != (n,) or not np.all(np.isfinite(charger)) or np.any(charger < 0):
+            if charger.shape != (n,) or not np.isfinite(charger).all() or (charger < 0).any():
                 raise InputError(f"Plant.step.charger_power_w: needs {n} finite values >= 0")
         p, noise = self.sensors, self._noise.next()
         a = st.accel_mps2
