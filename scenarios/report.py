@@ -78,8 +78,10 @@ def _verdict(mean: float, low: float, high: float, n: int) -> str:
         return "no paired runs"
     if n < 2 or math.isnan(low):
         return "n=1: no interval"
-    if low == high == mean == 0.0:
-        return "no difference in any pair"
+    if low == high:  # zero spread: a t-interval says nothing more than "every pair alike"
+        if mean == 0.0:
+            return "no difference in any pair"
+        return f"dynamic {'higher' if mean > 0 else 'lower'} by {abs(mean):g} in every pair (no spread)"
     if low > 0:
         return "dynamic higher (interval excludes 0)"
     if high < 0:
@@ -255,11 +257,11 @@ def _findings(cmp: pd.DataFrame, axes: list[str]) -> list[str]:
     """One sentence per (point, metric) whose interval excludes 0; nothing else is claimed."""
     out = []
     for _, r in cmp.iterrows():
-        if r["verdict"].endswith("(interval excludes 0)"):
+        if r["verdict"].startswith("dynamic"):
             where = ", ".join(f"{a} = {r[a]}" for a in axes if a in r) or "all runs"
             out.append(f"{where}: {METRICS[r['metric']]}, dynamic - static = {r['diff_mean']:.2f} "
                        f"[{r['diff_ci95_low']:.2f}, {r['diff_ci95_high']:.2f}] (95 % t-interval, "
-                       f"n = {int(r['n_pairs'])} paired seeds)")
+                       f"n = {int(r['n_pairs'])} paired seeds; {r['verdict']})")
     return out
 
 
@@ -309,7 +311,7 @@ def build_report(results: Path, fmt: str = "html") -> Path:
         ("Summary", [header, "Differences are dynamic - static, paired by run (same grid point, "
                      "seed and static plan); intervals are 95 % t-intervals over the n pairs. "
                      "Lower is better for every metric."]),
-        ("Differences whose 95 % interval excludes zero",
+        ("Differences whose 95 % interval excludes zero (or that are the same in every pair)",
          findings or ["None: no difference between the modes is resolved at this n."]),
         ("Static vs dynamic per grid point", [("img", "comparison"), ("img", "differences"),
                                               ("table", cmp)]),

@@ -394,9 +394,11 @@ def _client(scheduler: str | None, workers: int):
         except (OSError, TimeoutError, ValueError) as exc:
             raise InputError(f"--scheduler: cannot connect to {scheduler!r} ({exc})") from None
     # a run that kills its worker (libsumo can segfault) fails once instead of being retried
-    dask.config.set({"distributed.scheduler.allowed-failures": 0})
+    # spawned (not forked) workers: libsumo's state must never be copied into a child
+    dask.config.set({"distributed.scheduler.allowed-failures": 0,
+                     "distributed.worker.multiprocessing-method": "spawn"})
     cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=None, memory_limit=0,
+                                       dashboard_address=":0", memory_limit=0,
                                        silence_logs=40)
     return distributed.Client(cluster), cluster
 

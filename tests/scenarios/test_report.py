@@ -101,7 +101,9 @@ def test_comparison_and_fleet_needed_by_hand(results_dir):
     assert r["verdict"] == "no clear difference (interval includes 0)"  # -2 + 2.48 > 0
     r = cmp.loc[("light", 9, "charging_cost_eur")]  # +10, +12, +14: interval (5.0, 19.0)
     assert r["verdict"] == "dynamic higher (interval excludes 0)"
-    assert cmp.loc[("heavy", 10, "late_departures_1min"), "verdict"] == "dynamic lower (interval excludes 0)"
+    assert cmp.loc[("heavy", 10, "late_departures_1min"), "verdict"] == "dynamic lower by 2 in every pair (no spread)"
+    # heavy, 9 buses: -4, -2, -3: mean -3, sd 1 -> -3 +- 2.48 excludes 0
+    assert cmp.loc[("heavy", 9, "late_departures_1min"), "verdict"] == "dynamic lower (interval excludes 0)"
     assert cmp.loc[("light", 10, "stranded_buses"), "verdict"] == "no difference in any pair"
     need = fleet_needed(summary, axes).set_index(["traffic", "mode"])["buses_needed_for_zero_stranded"]
     # heavy static at 9 buses: seed 1 stranded, seed 2 cancelled -> 10; dynamic: seed 2 cancelled -> 10

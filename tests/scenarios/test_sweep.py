@@ -164,7 +164,7 @@ def test_dask_cluster_gives_the_same_results(local_out, tiny_file, tmp_path):
     import distributed
 
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
+                                  dashboard_address=":0") as cluster:
         assert main([str(tiny_file), "--out", str(tmp_path), "--scheduler", cluster.scheduler_address]) == 0
     a, b = _comparable(local_out), _comparable(tmp_path)
     pd.testing.assert_frame_equal(a[0], b[0])
