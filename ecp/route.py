@@ -27,8 +27,10 @@ CSV_COLUMNS = {
 
 #: Width (standard deviation) of the kernel that turns vertex turns into curvature [m].
 CURVATURE_SIGMA_M = 8.0
-#: Window over which the grade is estimated from elevations [m].
-GRADE_WINDOW_M = 20.0
+#: Window over which the grade is estimated from elevations [m]: map heights carry single-node
+#: spikes (Monaco's OSM: one node 12 m above its neighbours over 30 m) that a shorter window
+#: turns into impossible slopes.
+GRADE_WINDOW_M = 50.0
 
 
 def _array(name: str, values, n: Optional[int], dtype=float) -> np.ndarray:

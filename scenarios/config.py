@@ -52,7 +52,8 @@ PLAN_METHODS = ("auto", "milp", "heuristic")
 MAX_TIME_S = 30 * 3600.0
 J_PER_KWH = 3.6e6
 #: Networks known to the project that need more than the wheel: name -> what is missing.
-NETWORK_HINTS = {"monaco": "needs ../shared/data/most and its registration in sumo_nets.build; see README"}
+NETWORK_HINTS = {"monaco": "needs ../shared/data/most (public original: lcodeca/MoSTScenario, tools/data); "
+                           "see README"}
 
 
 # ------------------------------------------------------------------ the generic field checker

@@ -224,6 +224,8 @@ class LinePolyline:
         Distance at which each route edge's lane starts (the first is <= 0), m.
     edge_scale : ndarray
         Polyline metres per SUMO lane-position metre of each route edge's lane.
+    z_m : ndarray or None
+        Elevation of each vertex, m (SUMO z); None when the net has no elevation (all z 0).
     """
 
     x_m: np.ndarray
@@ -234,6 +236,7 @@ class LinePolyline:
     stop_ids: tuple[str, ...]
     edge_start_m: np.ndarray
     edge_scale: np.ndarray
+    z_m: np.ndarray | None = None
 
     @property
     def length_m(self) -> float:
@@ -258,10 +261,10 @@ def line_polyline(built: "BuiltNetwork", line_id: str) -> LinePolyline:
     line = built.line(line_id)
     net = _read_net(str(built.net_file))
     objs, lanes = _choose_lanes(net, line.edges)
-    xs, ys, vs, starts, scales = [], [], [], [], []
+    xs, ys, zs, vs, starts, scales = [], [], [], [], [], []
     n_pts = 0
     for i, lane in enumerate(lanes):
-        shape = np.asarray(lane.getShape(), dtype=float)[:, :2]
+        shape = np.asarray(lane.getShape3D(), dtype=float)
         starts.append(n_pts)
         scales.append(_shape_length(shape) / lane.getLength())
         pieces = [shape]
@@ -270,21 +273,22 @@ def line_polyline(built: "BuiltNetwork", line_id: str) -> LinePolyline:
             via = conn.getViaLaneID()
             while via:  # a junction may chain several internal lanes
                 vlane = net.getLane(via)
-                pieces.append(np.asarray(vlane.getShape(), dtype=float)[:, :2])
+                pieces.append(np.asarray(vlane.getShape3D(), dtype=float))
                 outs = vlane.getOutgoing()
                 via = outs[0].getViaLaneID() if outs else ""
         for p in pieces:
             xs.append(p[:, 0])
             ys.append(p[:, 1])
+            zs.append(p[:, 2])
             vs.append(np.full(len(p), lane.getSpeed()))
             n_pts += len(p)
-    x, y, v = np.concatenate(xs), np.concatenate(ys), np.concatenate(vs)
+    x, y, z, v = np.concatenate(xs), np.concatenate(ys), np.concatenate(zs), np.concatenate(vs)
     seg = np.hypot(np.diff(x), np.diff(y))
     cum = np.concatenate([[0.0], np.cumsum(seg)])
     edge_start = cum[np.asarray(starts)]
     edge_scale = np.asarray(scales)
     keep = np.concatenate([[True], seg > _MIN_SEGMENT_M])
-    x, y, v, cum = x[keep], y[keep], v[keep], cum[keep]
+    x, y, z, v, cum = x[keep], y[keep], z[keep], v[keep], cum[keep]
 
     def dist(stop: BusStop) -> float:
         return float(edge_start[stop.route_index] + stop.end_pos_m * edge_scale[stop.route_index])
@@ -293,13 +297,15 @@ def line_polyline(built: "BuiltNetwork", line_id: str) -> LinePolyline:
     inner = (cum > d0 + _MIN_SEGMENT_M) & (cum < d1 - _MIN_SEGMENT_M)
     ends = np.array([d0, d1])
     seg_idx = np.clip(np.searchsorted(cum, ends, side="right") - 1, 0, len(cum) - 2)
-    ex, ey = np.interp(ends, cum, x), np.interp(ends, cum, y)
+    ex, ey, ez = np.interp(ends, cum, x), np.interp(ends, cum, y), np.interp(ends, cum, z)
     x = np.concatenate([[ex[0]], x[inner], [ex[1]]])
     y = np.concatenate([[ey[0]], y[inner], [ey[1]]])
+    z = np.concatenate([[ez[0]], z[inner], [ez[1]]])
     v = np.concatenate([[v[seg_idx[0]]], v[inner], [v[seg_idx[1]]]])
     d = np.concatenate([[d0], cum[inner], [d1]]) - d0
     stop_d = np.array([dist(s) for s in line.stops[1:]]) - d0
-    return LinePolyline(x, y, v, d, stop_d, tuple(s.stop_id for s in line.stops[1:]), edge_start - d0, edge_scale)
+    return LinePolyline(x, y, v, d, stop_d, tuple(s.stop_id for s in line.stops[1:]), edge_start - d0, edge_scale,
+                        z if np.any(z != 0.0) else None)
 
 
 @dataclass(frozen=True)
@@ -345,10 +351,12 @@ def line_route(built: "BuiltNetwork", line_id: str, *, spacing_m: float = 6.8):
     Returns
     -------
     ecp.Route
-        Lon/lat from the net's projection (``projParameter`` and ``netOffset``).
+        Lon/lat from the net's projection (``projParameter`` and ``netOffset``); grade from the
+        lanes' z where the net has elevation (netconvert ``--osm.elevation``), else None.
     """
     poly = line_polyline(built, line_id)
     ox, oy = built.net_offset_m
     projection = Projection(built.proj_parameter, offset_x_m=ox, offset_y_m=oy)
     return Route.from_polyline(poly.x_m, poly.y_m, poly.speed_limit_mps, poly.stop_distance_m,
-                               spacing_m=spacing_m, projection=projection, name=f"{built.name}:{line_id}")
+                               spacing_m=spacing_m, z_m=poly.z_m, projection=projection,
+                               name=f"{built.name}:{line_id}")

@@ -55,7 +55,7 @@ def test_outputs_and_projection(built):
 
 
 def test_unknown_network_or_line_is_input_error(built):
-    with pytest.raises(InputError, match=r"unknown network 'nope' \(known: adlershof\)"):
+    with pytest.raises(InputError, match=r"unknown network 'nope' \(known: adlershof"):
         build_network("nope")
     with pytest.raises(InputError, match=r"unknown network 'nope'"):
         network_spec("nope")
@@ -79,6 +79,6 @@ def test_cli_build_and_list(tmp_path):
     assert "reused" in r2.stdout
     r3 = subprocess.run([sys.executable, "-m", "sumo_nets", "list"], cwd=REPO, capture_output=True,
                         text=True, check=True)
-    assert known_networks() == ("adlershof",)
+    assert known_networks()[0] == "adlershof"  # monaco follows where ../shared/data is present
     for lid in ("X1", "X2", "X3"):
         assert f"  {lid}:" in r3.stdout

@@ -161,8 +161,6 @@ def test_lane_elevation_along_every_line(built):
         assert dz[dz > 0].sum() == pytest.approx(-dz[dz < 0].sum(), abs=15.0), ln.line_id
 
 
-@pytest.mark.xfail(strict=True, reason="sumo_nets/lines.py drops the lanes' z (getShape()[:, :2]); "
-                                       "needs the z patch named in the Monaco report")
 def test_line_route_has_grade(built):
     route = line_route(built, "4")
     assert route.grade is not None and np.abs(route.grade).max() > 0.05
