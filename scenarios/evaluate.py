@@ -33,6 +33,7 @@ import pandas as pd
 
 from ecp.errors import InputError
 from ecp.metrics import wape_at_points_percent
+from scenarios.modes import MODES, TRACE_COLUMNS, learn, predictions
 
 PAPER_WAPE_PERCENT = 3.1
 LEVELS = ("none", "light", "medium", "heavy")
@@ -48,10 +49,11 @@ class RunSpec:
     window_s: float
     headway_s: float
     out: Path
+    history: bool = False  #: a run of "recent trips" the modes learn from, not evaluated
 
     @property
     def name(self) -> str:
-        return f"{self.level}-s{self.seed}"
+        return f"{self.level}-{'h' if self.history else 's'}{self.seed}"
 
 
 def _hhmm(text: str) -> float:
@@ -114,21 +116,75 @@ def baseline_wape(samples: dict, points: np.ndarray, rate_kwh_per_km: float) -> 
 
 
 def summarize(trips: pd.DataFrame) -> pd.DataFrame:
-    """WAPE table: mean and p95 per level, ECP and baseline, in level order."""
+    """WAPE table: mean and p95 per level for the ECP's modes and the baseline, in level order."""
     ok = trips[trips["finished"] & trips["wape_percent"].notna()]
     rows = []
     for level in [lv for lv in LEVELS if lv in set(ok["traffic"])]:
         g = ok[ok["traffic"] == level]
-        rows.append(dict(traffic=level, trips=len(g), seeds=g["seed"].nunique(),
-                         wape_mean_percent=g["wape_percent"].mean(),
-                         wape_p95_percent=g["wape_percent"].quantile(0.95),
-                         pe_start_mean_percent=g["pe_start_percent"].mean(),
-                         baseline_wape_mean_percent=g["baseline_wape_percent"].mean(),
-                         baseline_wape_p95_percent=g["baseline_wape_percent"].quantile(0.95),
-                         energy_per_km_mean_kwh=g["energy_per_km_kwh"].mean(),
-                         duration_mean_s=g["duration_s"].mean(),
-                         paper_wape_percent=PAPER_WAPE_PERCENT))
+        row = dict(traffic=level, trips=len(g), seeds=g["seed"].nunique())
+        for mode in MODES:
+            col = "wape_percent" if mode == "paper" else f"wape_{mode}_percent"
+            if col in g and g[col].notna().any():
+                row[f"wape_{mode}_mean_percent"] = g[col].mean()
+                row[f"wape_{mode}_p95_percent"] = g[col].quantile(0.95)
+        row.update(pe_start_mean_percent=g["pe_start_percent"].mean(),
+                   baseline_wape_mean_percent=g["baseline_wape_percent"].mean(),
+                   baseline_wape_p95_percent=g["baseline_wape_percent"].quantile(0.95),
+                   energy_per_km_mean_kwh=g["energy_per_km_kwh"].mean(),
+                   duration_mean_s=g["duration_s"].mean(),
+                   paper_wape_percent=PAPER_WAPE_PERCENT)
+        if "p90_covers_start" in g and g["p90_covers_start"].notna().any():
+            row.update(pe_start_calibrated_mean_percent=g["pe_start_calibrated_percent"].mean(),
+                       p90_coverage_start=g["p90_covers_start"].mean(),
+                       p10_p90_coverage_start=g["interval_covers_start"].mean(),
+                       p90_coverage_points=g["p90_coverage_points"].mean())
+        rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _with_modes(trips: pd.DataFrame, history: pd.DataFrame, specs, out: Path) -> pd.DataFrame:
+    """Each evaluated trip's WAPE in the modes beyond the paper, learned per level from the
+    history runs' trips, and the calibrated P10/P90's coverage."""
+    from scenarios.cosim.engine import line_route_cached
+
+    if history.empty:
+        return trips
+    network = specs[0].network
+    cols = {k: np.full(len(trips), np.nan) for k in (
+        "wape_traffic_aware_percent", "wape_calibrated_percent", "pe_start_traffic_aware_percent",
+        "pe_start_calibrated_percent", "p90_start_kwh", "p90_covers_start", "interval_covers_start",
+        "p90_coverage_points")}
+    route_of = lambda line: line_route_cached(network, line)  # noqa: E731
+    for level in trips["traffic"].unique():
+        h = history[(history["traffic"] == level) & history["finished"]]
+        runs = [(pd.read_parquet(out / "runs" / f"{run}.trace.parquet"),
+                 set(h.loc[h["run"] == run, "trip_id"])) for run in h["run"].unique()
+                if (out / "runs" / f"{run}.trace.parquet").exists()]
+        models = learn(route_of, runs)
+        for run in trips.loc[trips["traffic"] == level, "run"].unique():
+            path = out / "runs" / f"{run}.trace.parquet"
+            if not path.exists():
+                continue
+            trace = pd.read_parquet(path)
+            for i in np.flatnonzero(((trips["run"] == run) & trips["finished"]).to_numpy()):
+                row = trips.iloc[i]
+                g = trace[trace["trip_id"] == row["trip_id"]]
+                if g.empty or row["line_id"] not in models:
+                    continue
+                route = route_of(row["line_id"])
+                pts = route.distance_m - route.distance_m[0]
+                pred = predictions(g, models[row["line_id"]], route.length_m)
+                final = float(g["energy_consumed_j"].iloc[-1])
+                d = g["distance_true_m"].to_numpy()
+                for mode in ("traffic_aware", "calibrated"):
+                    cols[f"wape_{mode}_percent"][i] = wape_at_points_percent(pts, d, pred[mode], final)
+                    cols[f"pe_start_{mode}_percent"][i] = 100 * abs(pred[mode][0] - final) / final
+                cols["p90_start_kwh"][i] = pred["p90"][0] / 3.6e6
+                cols["p90_covers_start"][i] = float(final <= pred["p90"][0])
+                cols["interval_covers_start"][i] = float(pred["p10"][0] <= final <= pred["p90"][0])
+                k = np.minimum(np.searchsorted(np.maximum.accumulate(d), pts[pts <= d[-1]]), d.size - 1)
+                cols["p90_coverage_points"][i] = float(np.mean(final <= pred["p90"][k]))
+    return trips.assign(**cols)
 
 
 def _plots(out: Path, table: pd.DataFrame, examples: dict) -> None:
@@ -139,13 +195,17 @@ def _plots(out: Path, table: pd.DataFrame, examples: dict) -> None:
     import ecp
     from ecp.plots import plot_energy, plot_velocity
 
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    fig, ax = plt.subplots(figsize=(7.5, 3.8))
     x = np.arange(len(table))
-    ax.bar(x - 0.2, table["wape_mean_percent"], 0.4, label="ECP (paper mode), mean")
-    ax.bar(x + 0.2, table["baseline_wape_mean_percent"], 0.4, label="constant kWh/km, mean")
-    ax.plot(x - 0.2, table["wape_p95_percent"], "v", color="tab:blue", label="ECP p95")
-    ax.plot(x + 0.2, table["baseline_wape_p95_percent"], "v", color="tab:orange",
-            label="baseline p95")
+    series = [(f"wape_{m}_mean_percent", f"wape_{m}_p95_percent", f"ECP {m}") for m in MODES
+              if f"wape_{m}_mean_percent" in table] + [
+        ("baseline_wape_mean_percent", "baseline_wape_p95_percent", "constant kWh/km (oracle)")]
+    width = 0.8 / len(series)
+    for k, (mean, p95, label) in enumerate(series):
+        pos = x - 0.4 + width * (k + 0.5)
+        bars = ax.bar(pos, table[mean], width, label=f"{label}, mean")
+        ax.plot(pos, table[p95], "v", color=bars.patches[0].get_facecolor(), ms=5)
+    ax.plot([], [], "v", color="0.3", label="p95")
     ax.axhline(PAPER_WAPE_PERCENT, color="k", ls="--", lw=1, label="paper: 3.1 % (6 rural trips)")
     ax.set_xticks(x, table["traffic"])
     ax.set_ylabel("WAPE [%]")
@@ -175,6 +235,9 @@ def main(argv=None) -> int:
     ap.add_argument("--lines", default="X1,X2,X3")
     ap.add_argument("--levels", default=",".join(LEVELS))
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--history-seeds", type=int, default=2,
+                    help="runs per level (seeds 101, 102, ...) whose trips the modes beyond the "
+                         "paper learn from; 0 evaluates the paper mode only")
     ap.add_argument("--start", default="07:00")
     ap.add_argument("--window-min", type=float, default=30.0)
     ap.add_argument("--headway-min", type=float, default=10.0)
@@ -186,8 +249,8 @@ def main(argv=None) -> int:
         bad = [lv for lv in levels if lv not in LEVELS]
         if bad:
             raise InputError(f"--levels: unknown level {bad[0]!r} (known: {', '.join(LEVELS)})")
-        if args.seeds < 1 or args.workers < 1:
-            raise InputError("--seeds and --workers must be >= 1")
+        if args.seeds < 1 or args.workers < 1 or args.history_seeds < 0:
+            raise InputError("--seeds and --workers must be >= 1, --history-seeds >= 0")
         if not (args.window_min > 0 and args.headway_min > 0):
             raise InputError("--window-min and --headway-min must be > 0")
         from sumo_nets.build import build_network
@@ -198,9 +261,13 @@ def main(argv=None) -> int:
         if bad:
             raise InputError(f"--lines: line {bad[0]!r} not in network {args.network!r} "
                              f"(known: {', '.join(sorted(known))})")
-        specs = [RunSpec(args.network, lines, lv, s, _hhmm(args.start), args.window_min * 60,
+        start = _hhmm(args.start)
+        specs = [RunSpec(args.network, lines, lv, s, start, args.window_min * 60,
                          args.headway_min * 60, args.out)
                  for lv in levels for s in range(1, args.seeds + 1)]
+        specs += [RunSpec(args.network, lines, lv, 100 + s, start, args.window_min * 60,
+                          args.headway_min * 60, args.out, history=True)
+                  for lv in levels for s in range(1, args.history_seeds + 1)]
         return _run(specs, args)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -227,6 +294,9 @@ def _run(specs, args) -> int:
             results[spec.name] = r
             trips = r["trips"].copy()
             trips["run"] = spec.name
+            trips["history_run"] = spec.history
+            if not r["trace"].empty:
+                _save_atomic(r["trace"][list(TRACE_COLUMNS)], out / "runs" / f"{spec.name}.trace.parquet")
             _save_atomic(trips, out / "runs" / f"{spec.name}.parquet")
             np.savez_compressed(out / "runs" / f"{spec.name}.samples.npz", **{
                 f"{tid}|{k}": v for tid, smp in r["samples"].items() for k, v in smp.items()})
@@ -238,14 +308,17 @@ def _run(specs, args) -> int:
         print("error: no run finished; see failures.csv", file=sys.stderr)
         return 1
     trips = pd.concat(frames, ignore_index=True)
+    history = trips[trips["history_run"]]
+    trips = trips[~trips["history_run"]].reset_index(drop=True)
     trips = _with_baseline(trips, specs, out)
+    trips = _with_modes(trips, history, specs, out)
     _save_atomic(trips, out / "trips.parquet")
     table = summarize(trips)
     table.to_csv(out / "wape_by_level.csv", index=False)
     examples = {}
     for name, r in results.items():
-        level = name.split("-s")[0]
-        if level in examples or r["trace"].empty:
+        level = name.rsplit("-", 1)[0]
+        if level in examples or r["trace"].empty or name.split("-")[-1].startswith("h"):
             continue
         row = r["trips"].sort_values("distance_km").iloc[-1]
         trace = r["trace"][r["trace"]["trip_id"] == row["trip_id"]]

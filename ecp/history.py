@@ -1,0 +1,293 @@
+r"""Prediction beyond the paper, learned from a line's own recent trips.
+
+The paper's predictor assumes unobstructed driving from now on. In a city the bus also stops
+where no bus stop is: at signals and in queues. An operator knows where from the line's recent
+trips (AVL data: the matched position and speed of its buses). Two pure models use that:
+
+* :class:`LineHistory` learns, per place along the route, how often recent trips stood still
+  there outside the bus stops, and turns each such place into an expected extra energy (and
+  time) of one stop there. The ``traffic_aware`` prediction is the paper's plus the expected
+  extra energy of the places still ahead:
+
+  .. math:: E_{trip}^{ta} = E_{trip} + \sum_{p > I} P(\text{stop at } p)\,\Delta E_p(m)
+
+  where :math:`\Delta E_p` is the energy of the state-free profile with a stop added at p
+  minus that without (eqs. 2-13 on both). The sum is a suffix sum, so an update costs one
+  lookup.
+* :class:`ErrorQuantiles` calibrates a prediction interval (P10/P90) of the trip energy on past
+  trips: the quantiles of the relative error of the prediction against the trip's final
+  energy, by trip progress.
+
+Nothing here uses what the simulated plant knows and an operator could not.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional, Sequence
+
+import numpy as np
+
+from .energy import segment_energy_j, segment_kinematics
+from .errors import InputError
+from .params import BusParams
+from .route import Route
+from .tables import prediction_tables
+
+#: Width of the places along the route at which stops are counted [m].
+BIN_M = 30.0
+#: A standstill this close before a bus stop (or after it) is the bus stop's own [m].
+BUS_STOP_ZONE_M = (40.0, 10.0)
+#: Below this speed the bus stands still [m/s].
+STANDSTILL_MPS = 0.3
+
+
+@dataclass(frozen=True)
+class StopEvents:
+    """The unexpected stops of one trip: where (route distance, m) and how long (s)."""
+
+    distance_m: np.ndarray
+    duration_s: np.ndarray
+
+
+def unexpected_stops(route: Route, distance_m, speed_mps, time_s) -> StopEvents:
+    """Standstills of a trip that are not at a bus stop (nor at the end).
+
+    Parameters
+    ----------
+    route : the trip's route.
+    distance_m : (n,) matched distance from the route's start at each sample [m].
+    speed_mps : (n,) measured speed [m/s].
+    time_s : (n,) sample times [s].
+    """
+    d = np.asarray(distance_m, float)
+    v = np.asarray(speed_mps, float)
+    t = np.asarray(time_s, float)
+    if not (d.shape == v.shape == t.shape) or d.ndim != 1:
+        raise InputError("unexpected_stops: distance_m, speed_mps, time_s must be 1-D, equal length")
+    still = v < STANDSTILL_MPS
+    edges = np.diff(np.concatenate([[0], still.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    if starts.size == 0:
+        return StopEvents(np.zeros(0), np.zeros(0))
+    pos = d[starts]
+    dur = t[np.minimum(ends, t.size - 1)] - t[starts]
+    stops = route.distance_m[route.is_stop] - route.distance_m[0]
+    k = np.searchsorted(stops, pos)
+    ahead = stops[np.minimum(k, stops.size - 1)] - pos          # to the next bus stop
+    behind = pos - stops[np.maximum(k - 1, 0)]                   # past the last one
+    at_bus_stop = (ahead <= BUS_STOP_ZONE_M[0]) & (ahead >= 0) | (behind <= BUS_STOP_ZONE_M[1]) & (behind >= 0)
+    keep = ~at_bus_stop
+    return StopEvents(pos[keep], dur[keep])
+
+
+@dataclass
+class LineHistory:
+    """Where a line's recent trips stood still outside the bus stops, and what that costs.
+
+    Parameters
+    ----------
+    route : the line's route (all trips of the history drove it).
+    params : the ECP's vehicle model.
+    bin_m : width of the places at which stops are counted [m].
+    """
+
+    route: Route
+    params: BusParams = field(default_factory=BusParams)
+    bin_m: float = BIN_M
+    _events: list = field(default_factory=list, repr=False)
+    _trips: int = 0
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    def add_trip(self, distance_m, speed_mps, time_s) -> None:
+        """Learn from one completed trip's samples (matched distance, speed, time)."""
+        self._events.append(unexpected_stops(self.route, distance_m, speed_mps, time_s))
+        self._trips += 1
+        self._cache.clear()
+
+    @property
+    def n_trips(self) -> int:
+        return self._trips
+
+    def places(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(route point index, stop probability, mean wait [s]) of every place stopped at."""
+        if self._trips == 0:
+            return np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros(0)
+        d0 = self.route.distance_m - self.route.distance_m[0]
+        n_bins = int(np.ceil(d0[-1] / self.bin_m)) + 1
+        hit = np.zeros((self._trips, n_bins), dtype=bool)
+        wait = np.zeros(n_bins)
+        count = np.zeros(n_bins)
+        where = np.zeros(n_bins)
+        for k, ev in enumerate(self._events):
+            b = np.minimum((ev.distance_m / self.bin_m).astype(np.intp), n_bins - 1)
+            hit[k, b] = True
+            np.add.at(wait, b, ev.duration_s)
+            np.add.at(count, b, 1.0)
+            np.add.at(where, b, ev.distance_m)
+        bins = np.flatnonzero(count > 0)
+        prob = hit[:, bins].mean(axis=0)
+        at = where[bins] / count[bins]
+        point = np.clip(np.searchsorted(d0, at), 1, d0.size - 2)
+        return point, prob, wait[bins] / count[bins]
+
+    def extra(self, mass_kg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(place distances [m], suffix sums of expected extra energy [J] and time [s]).
+
+        ``energy[k]`` is the expected extra energy of the places k, k+1, ... (0 past the last).
+        """
+        hit = self._cache.get(mass_kg)
+        if hit is not None:
+            return hit
+        point, prob, wait = self.places()
+        de, dt = stop_cost(self.route, self.params, point, mass_kg)
+        d0 = self.route.distance_m - self.route.distance_m[0]
+        e = np.concatenate([np.cumsum((prob * de)[::-1])[::-1], [0.0]])
+        t = np.concatenate([np.cumsum((prob * (dt + wait))[::-1])[::-1], [0.0]])
+        hit = (d0[point], e, t)
+        self._cache[mass_kg] = hit
+        return hit
+
+    def expected_extra(self, distance_m: float, mass_kg: float) -> tuple[float, float]:
+        """Expected extra energy [J] and time [s] of the places more than half a bin ahead."""
+        places, e, t = self.extra(mass_kg)
+        k = int(np.searchsorted(places, distance_m + 0.5 * self.bin_m, side="right"))
+        return float(e[k]), float(t[k])
+
+
+def stop_cost(route: Route, params: BusParams, points: np.ndarray, mass_kg: float):
+    """Extra energy [J] and time [s] of one added stop at each of ``points``.
+
+    The state-free profile (eqs. 2-8 from rest at a stop to rest at the next) with
+    :math:`v_p = 0` against the one without, energy by eqs. (9)-(13); only the segments where
+    the stop's cones lie below the profile differ.
+    """
+    tab = prediction_tables(route, params)
+    d = tab.d_m
+    u = tab.free_m2ps2
+    grade = route.segment_grade()
+    de = np.zeros(len(points))
+    dt = np.zeros(len(points))
+    for k, p in enumerate(points):  # offline, once per place: not a per-step path
+        cone = np.where(d >= d[p], tab.accel2_mps2 * (d - d[p]), tab.decel2_mps2 * (d[p] - d))
+        lower = np.flatnonzero(cone < u)
+        if lower.size == 0:
+            continue
+        lo, hi = max(int(lower[0]) - 1, 0), min(int(lower[-1]) + 1, d.size - 1)
+        sl = slice(lo, hi + 1)
+        g = None if grade is None else grade[lo:hi]
+        v0 = np.sqrt(u[sl])
+        v1 = np.sqrt(np.minimum(u[sl], cone[sl]))
+        de[k] = float(np.sum(segment_energy_j(d[sl], v1, mass_kg, params, g))
+                      - np.sum(segment_energy_j(d[sl], v0, mass_kg, params, g)))
+        t1 = segment_kinematics(d[sl], v1, params.accel_limit_mps2, params.decel_limit_mps2)[2]
+        t0 = segment_kinematics(d[sl], v0, params.accel_limit_mps2, params.decel_limit_mps2)[2]
+        dt[k] = float(t1.sum() - t0.sum())
+    return de, dt
+
+
+@dataclass(frozen=True)
+class ErrorQuantiles:
+    """Quantiles of the relative error (E_final - E_pred) / E_pred by trip progress.
+
+    ``low`` and ``high`` hold one value per progress bin (``edges`` has one more value).
+    """
+
+    edges: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    q_low: float
+    q_high: float
+    n_trips: int
+
+    @classmethod
+    def calibrate(cls, trips: Sequence[tuple[np.ndarray, np.ndarray, float]], *, bins: int = 10,
+                  q_low: float = 0.10, q_high: float = 0.90) -> "ErrorQuantiles":
+        """From past trips, each ``(progress [0..1] per sample, predicted E_trip per sample,
+        final energy)``; every trip counts once per bin (its first sample there).
+
+        The quantile levels get the split-conformal correction for n calibration trips,
+        :math:`\lceil (n + 1) q \rceil / n`, so that a new trip is covered with probability
+        at least q when past and new trips are exchangeable.
+        """
+        if len(trips) < 3:
+            raise InputError(f"ErrorQuantiles.calibrate: needs at least 3 trips, got {len(trips)}")
+        edges = np.linspace(0.0, 1.0, bins + 1)
+        per_bin = [[] for _ in range(bins)]
+        for progress, pred, final in trips:
+            prog = np.maximum.accumulate(np.asarray(progress, float))
+            pred = np.asarray(pred, float)
+            first = np.searchsorted(prog, edges[:-1], side="left")
+            for b, i in enumerate(first):
+                if i < prog.size and prog[i] < edges[b + 1] and pred[i] > 0:
+                    per_bin[b].append((final - pred[i]) / pred[i])
+        def level(q, n, upper):
+            if upper:
+                return min(1.0, np.ceil((n + 1) * q) / n)
+            return max(0.0, np.floor((n + 1) * q - 1) / n)
+        # order statistics, not interpolation: that is what the coverage guarantee is about
+        low = np.array([np.quantile(x, level(q_low, len(x), False), method="lower") if x else 0.0
+                        for x in per_bin])
+        high = np.array([np.quantile(x, level(q_high, len(x), True), method="higher") if x else 0.0
+                         for x in per_bin])
+        return cls(edges, low, high, q_low, q_high, len(trips))
+
+    def interval(self, energy_trip_j: float, progress: float) -> tuple[float, float]:
+        """(P_low, P_high) of the trip energy for a prediction made at ``progress`` [0, 1]."""
+        b = int(np.clip(np.searchsorted(self.edges, progress, side="right") - 1, 0,
+                        self.low.size - 1))
+        return energy_trip_j * (1.0 + self.low[b]), energy_trip_j * (1.0 + self.high[b])
+
+
+def traffic_aware_series(history: Optional[LineHistory], distance_m, mass_kg, energy_trip_j,
+                         time_remaining_s=None):
+    """The traffic-aware E_trip (and remaining time) along a recorded series of paper-mode
+    predictions: the paper's value plus the expected extra of the places still ahead."""
+    d = np.asarray(distance_m, float)
+    m = np.asarray(mass_kg, float)
+    e = np.asarray(energy_trip_j, float).copy()
+    t = None if time_remaining_s is None else np.asarray(time_remaining_s, float).copy()
+    if history is None or history.n_trips == 0:
+        return e, t
+    for mass in np.unique(m):  # the processed mass changes at stops only: a handful of values
+        sel = m == mass
+        places, ext_e, ext_t = history.extra(float(mass))
+        k = np.searchsorted(places, d[sel] + 0.5 * history.bin_m, side="right")
+        e[sel] += ext_e[k]
+        if t is not None:
+            t[sel] += ext_t[k]
+    return e, t
+
+
+@dataclass(frozen=True)
+class RemainingScale:
+    """How much more (k > 1) or less the line's trips needed than the model predicted for the
+    rest of the trip: the median over past trips of (E_final - E_consumed) / E_remaining.
+
+    What it corrects is whatever the model misses every trip of the line alike: regeneration
+    limits, the drivers, losses the map does not have. Applied as
+    :math:`E_{trip} = E_{consumed} + k \, E_{remaining}`.
+    """
+
+    value: float
+    n_trips: int
+
+    @classmethod
+    def calibrate(cls, trips: Sequence[tuple[np.ndarray, np.ndarray, float]],
+                  min_share: float = 0.2) -> "RemainingScale":
+        """From past trips, each ``(E_consumed per sample, E_trip per sample, final energy)``;
+        samples where less than ``min_share`` of the trip remains are left out (the ratio of
+        two small numbers says little)."""
+        ks = []
+        for consumed, trip, final in trips:
+            c = np.asarray(consumed, float)
+            rem = np.asarray(trip, float) - c
+            sel = rem > min_share * final
+            if sel.any():
+                ks.append(float(np.median((final - c[sel]) / rem[sel])))
+        if not ks:
+            raise InputError("RemainingScale.calibrate: no trip with a usable remaining energy")
+        return cls(float(np.median(ks)), len(ks))
+
+    def apply(self, consumed_j, trip_j):
+        c = np.asarray(consumed_j, float)
+        return c + self.value * (np.asarray(trip_j, float) - c)

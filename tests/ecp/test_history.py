@@ -1,0 +1,98 @@
+"""Modes beyond the paper: learned stops, remaining-energy scale, prediction intervals."""
+import numpy as np
+import pytest
+
+import ecp
+from ecp.history import (ErrorQuantiles, LineHistory, RemainingScale, stop_cost,
+                         traffic_aware_series, unexpected_stops)
+
+P = ecp.BusParams()
+
+
+def straight(n=201, step=10.0):
+    d = np.arange(n) * step
+    stop = np.zeros(n, bool)
+    stop[[0, 100, n - 1]] = True  # bus stops at 0, 1000 m and the end (2000 m)
+    return ecp.Route(d, np.full(n, 50 / 3.6), np.zeros(n), stop)
+
+
+def trace_with_standstill(at_m, seconds=20, length_m=2000.0):
+    """A trip at 10 m/s that stands still at the bus stops and at ``at_m``."""
+    d, v = [], []
+    x = 0.0
+    for stop in sorted([1000.0, *at_m]) + [length_m]:
+        while x < stop:
+            d.append(x)
+            v.append(10.0)
+            x = min(x + 10.0, stop)
+        d += [stop] * seconds
+        v += [0.0] * seconds
+    return np.array(d), np.array(v), np.arange(len(d), dtype=float)
+
+
+def test_unexpected_stops_leave_out_the_bus_stops():
+    route = straight()
+    ev = unexpected_stops(route, *trace_with_standstill([500.0, 1500.0]))
+    np.testing.assert_allclose(ev.distance_m, [500.0, 1500.0])
+    np.testing.assert_allclose(ev.duration_s, [20.0, 20.0])
+
+
+def test_stop_cost_equals_the_profile_with_that_stop_added():
+    route = straight()
+    de, dt = stop_cost(route, P, np.array([50]), 15000.0)
+    with_stop = ecp.Route(route.distance_m, route.speed_limit_mps, route.curvature_per_m,
+                          route.is_stop | (np.arange(route.n_points) == 50))
+    e0 = ecp.remaining_energy_j(ecp.predict_velocity(route, 0, 0.0, P), 15000.0, P)
+    e1 = ecp.remaining_energy_j(ecp.predict_velocity(with_stop, 0, 0.0, P), 15000.0, P)
+    assert de[0] == pytest.approx(e1 - e0, rel=1e-9) and de[0] > 0  # re-acceleration costs
+    t0 = ecp.predict_velocity(route, 0, 0.0, P).time_s[-1]
+    t1 = ecp.predict_velocity(with_stop, 0, 0.0, P).time_s[-1]
+    assert dt[0] == pytest.approx(t1 - t0, rel=1e-9) and dt[0] > 0
+
+
+def test_history_learns_stop_probabilities_and_expected_energy():
+    route = straight()
+    hist = LineHistory(route, P)
+    for stops in ([500.0], [500.0], [500.0], []):
+        hist.add_trip(*trace_with_standstill(stops))
+    point, prob, wait = hist.places()
+    assert len(point) == 1 and prob[0] == pytest.approx(0.75) and wait[0] == pytest.approx(20.0)
+    de, dt = stop_cost(route, P, point, 15000.0)
+    extra_e, extra_t = hist.expected_extra(0.0, 15000.0)
+    assert extra_e == pytest.approx(0.75 * de[0]) and extra_t == pytest.approx(0.75 * (dt[0] + 20.0))
+    assert hist.expected_extra(600.0, 15000.0) == (0.0, 0.0)  # the place is behind the bus
+    series, _ = traffic_aware_series(hist, [0.0, 600.0], [15000.0, 15000.0], [1e7, 1e7])
+    np.testing.assert_allclose(series, [1e7 + extra_e, 1e7])
+
+
+def test_remaining_scale_recovers_a_systematic_underestimate():
+    trips = []
+    for final in (10e6, 12e6, 11e6):
+        consumed = np.linspace(0.0, final, 50)
+        remaining = (final - consumed) / 1.2  # the model predicts 20 % too little ahead
+        trips.append((consumed, consumed + remaining, final))
+    k = RemainingScale.calibrate(trips)
+    assert k.value == pytest.approx(1.2) and k.n_trips == 3
+    c, t, f = trips[0]
+    np.testing.assert_allclose(k.apply(c, t), f)
+
+
+def test_conformal_p90_covers_new_trips():
+    rng = np.random.default_rng(5)
+    prog = np.linspace(0, 1, 20)
+
+    def trip():
+        final = 10e6
+        err = rng.normal(0.0, 0.05)  # exchangeable relative errors
+        return prog, np.full(prog.size, final / (1 + err)), final
+
+    covered = []
+    for _ in range(300):  # the guarantee is over calibration sets: average over many
+        q = ErrorQuantiles.calibrate([trip() for _ in range(30)])
+        for _ in range(20):
+            _, pred, final = trip()
+            covered.append(final <= q.interval(pred[0], 0.0)[1])
+    # split conformal, n = 30: coverage 28/31 = 0.903 in expectation; 6000 draws: +-0.004
+    assert np.mean(covered) >= 0.89
+    with pytest.raises(ecp.InputError, match="at least 3 trips"):
+        ErrorQuantiles.calibrate([trip()])
