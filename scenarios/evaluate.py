@@ -179,6 +179,8 @@ def _with_modes(trips: pd.DataFrame, history: pd.DataFrame, specs, out: Path) ->
                 for mode in ("traffic_aware", "calibrated"):
                     cols[f"wape_{mode}_percent"][i] = wape_at_points_percent(pts, d, pred[mode], final)
                     cols[f"pe_start_{mode}_percent"][i] = 100 * abs(pred[mode][0] - final) / final
+                if np.isnan(pred["p90"][0]):
+                    continue
                 cols["p90_start_kwh"][i] = pred["p90"][0] / 3.6e6
                 cols["p90_covers_start"][i] = float(final <= pred["p90"][0])
                 cols["interval_covers_start"][i] = float(pred["p10"][0] <= final <= pred["p90"][0])

@@ -31,7 +31,7 @@ TRACE_COLUMNS = ("trip_id", "line_id", "time_s", "speed_mps", "distance_true_m",
 class LineModel:
     history: LineHistory
     scale: RemainingScale
-    quantiles: ErrorQuantiles
+    quantiles: ErrorQuantiles | None
 
 
 def _trips(trace: pd.DataFrame, finished: set):
@@ -65,8 +65,9 @@ def learn(route_of, runs: list[tuple[pd.DataFrame, set]]) -> dict[str, LineModel
         calibrated += [(g["distance_true_m"].to_numpy() / length, c, f)
                        for g, c, f in zip(trips, cal, finals)]
         models[line] = (hist, scale)
-    # the relative errors of all lines together: a line alone has too few past trips
-    quant = ErrorQuantiles.calibrate(calibrated)
+    # the relative errors of all lines together: a line alone has too few past trips; with
+    # fewer than three in all there is no interval
+    quant = ErrorQuantiles.calibrate(calibrated) if len(calibrated) >= 3 else None
     return {line: LineModel(h, k, quant) for line, (h, k) in models.items()}
 
 
@@ -78,5 +79,8 @@ def predictions(g: pd.DataFrame, model: LineModel | None, length_m: float) -> di
     ta = traffic_aware_series(model.history, g["distance_ecp_m"], g["mass_ecp_kg"], paper)[0]
     cal = model.scale.apply(g["energy_consumed_j"], ta)
     progress = g["distance_true_m"].to_numpy() / length_m
-    lo, hi = np.array([model.quantiles.interval(e, p) for e, p in zip(cal, progress)]).T
+    if model.quantiles is None:
+        lo = hi = np.full(cal.size, np.nan)
+    else:
+        lo, hi = np.array([model.quantiles.interval(e, p) for e, p in zip(cal, progress)]).T
     return {"paper": paper, "traffic_aware": ta, "calibrated": cal, "p10": lo, "p90": hi}
