@@ -39,6 +39,8 @@ BIN_M = 30.0
 BUS_STOP_ZONE_M = (40.0, 10.0)
 #: Below this speed the bus stands still [m/s].
 STANDSTILL_MPS = 0.3
+#: Resolution of the mass at which the expected extra energy is computed [kg].
+MASS_STEP_KG = 50.0
 
 
 @dataclass(frozen=True)
@@ -134,7 +136,10 @@ class LineHistory:
         """(place distances [m], suffix sums of expected extra energy [J] and time [s]).
 
         ``energy[k]`` is the expected extra energy of the places k, k+1, ... (0 past the last).
+        The mass is taken to the nearest :data:`MASS_STEP_KG`: the processed ECAS weight takes
+        a new value at every standstill, and 50 kg change the extra energy by about 0.3 %.
         """
+        mass_kg = MASS_STEP_KG * round(float(mass_kg) / MASS_STEP_KG)
         hit = self._cache.get(mass_kg)
         if hit is not None:
             return hit
@@ -231,11 +236,12 @@ class ErrorQuantiles:
                          for x in per_bin])
         return cls(edges, low, high, q_low, q_high, len(trips))
 
-    def interval(self, energy_trip_j: float, progress: float) -> tuple[float, float]:
-        """(P_low, P_high) of the trip energy for a prediction made at ``progress`` [0, 1]."""
-        b = int(np.clip(np.searchsorted(self.edges, progress, side="right") - 1, 0,
-                        self.low.size - 1))
-        return energy_trip_j * (1.0 + self.low[b]), energy_trip_j * (1.0 + self.high[b])
+    def interval(self, energy_trip_j, progress):
+        """(P_low, P_high) of the trip energy for predictions made at ``progress`` [0, 1]
+        (scalars or arrays)."""
+        b = np.clip(np.searchsorted(self.edges, progress, side="right") - 1, 0, self.low.size - 1)
+        e = np.asarray(energy_trip_j, float)
+        return e * (1.0 + self.low[b]), e * (1.0 + self.high[b])
 
 
 def traffic_aware_series(history: Optional[LineHistory], distance_m, mass_kg, energy_trip_j,
@@ -248,6 +254,7 @@ def traffic_aware_series(history: Optional[LineHistory], distance_m, mass_kg, en
     t = None if time_remaining_s is None else np.asarray(time_remaining_s, float).copy()
     if history is None or history.n_trips == 0:
         return e, t
+    m = MASS_STEP_KG * np.round(m / MASS_STEP_KG)
     for mass in np.unique(m):  # the processed mass changes at stops only: a handful of values
         sel = m == mass
         places, ext_e, ext_t = history.extra(float(mass))

@@ -82,5 +82,5 @@ def predictions(g: pd.DataFrame, model: LineModel | None, length_m: float) -> di
     if model.quantiles is None:
         lo = hi = np.full(cal.size, np.nan)
     else:
-        lo, hi = np.array([model.quantiles.interval(e, p) for e, p in zip(cal, progress)]).T
+        lo, hi = model.quantiles.interval(cal, progress)
     return {"paper": paper, "traffic_aware": ta, "calibrated": cal, "p10": lo, "p90": hi}

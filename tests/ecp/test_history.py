@@ -58,7 +58,7 @@ def test_history_learns_stop_probabilities_and_expected_energy():
     point, prob, wait = hist.places()
     assert len(point) == 1 and prob[0] == pytest.approx(0.75) and wait[0] == pytest.approx(20.0)
     de, dt = stop_cost(route, P, point, 15000.0)
-    extra_e, extra_t = hist.expected_extra(0.0, 15000.0)
+    extra_e, extra_t = hist.expected_extra(0.0, 15010.0)  # taken to the nearest 50 kg
     assert extra_e == pytest.approx(0.75 * de[0]) and extra_t == pytest.approx(0.75 * (dt[0] + 20.0))
     assert hist.expected_extra(600.0, 15000.0) == (0.0, 0.0)  # the place is behind the bus
     series, _ = traffic_aware_series(hist, [0.0, 600.0], [15000.0, 15000.0], [1e7, 1e7])
