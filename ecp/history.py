@@ -207,7 +207,7 @@ class ErrorQuantiles:
     @classmethod
     def calibrate(cls, trips: Sequence[tuple[np.ndarray, np.ndarray, float]], *, bins: int = 10,
                   q_low: float = 0.10, q_high: float = 0.90) -> "ErrorQuantiles":
-        """From past trips, each ``(progress [0..1] per sample, predicted E_trip per sample,
+        r"""From past trips, each ``(progress [0..1] per sample, predicted E_trip per sample,
         final energy)``; every trip counts once per bin (its first sample there).
 
         The quantile levels get the split-conformal correction for n calibration trips,
@@ -267,7 +267,7 @@ def traffic_aware_series(history: Optional[LineHistory], distance_m, mass_kg, en
 
 @dataclass(frozen=True)
 class RemainingScale:
-    """How much more (k > 1) or less the line's trips needed than the model predicted for the
+    r"""How much more (k > 1) or less the line's trips needed than the model predicted for the
     rest of the trip: the median over past trips of (E_final - E_consumed) / E_remaining.
 
     What it corrects is whatever the model misses every trip of the line alike: regeneration
