@@ -123,9 +123,10 @@ def run_mode(mode, scenario, built, instance, plan, out: Path):
     span = float(tt.column("arrival_s").max()) - begin
     with Engine(setup) as engine, tqdm(total=round(span), desc=f"{mode:>7}", unit="sim s",
                                        disable=None, leave=False) as bar:
-        def progress(now, _last=[begin]):
-            bar.update(max(min(now, begin + span) - _last[0], 0.0))
-            _last[0] = max(min(now, begin + span), _last[0])
+        def progress(now):
+            done = min(now, begin + span) - begin
+            if done > bar.n:
+                bar.update(done - bar.n)
         run = run_day(engine, instance, dispatcher, end_s=end, seed=meta.seed,
                       observe_interval_s=meta.observe_interval_s, traffic=meta.traffic,
                       progress=progress)

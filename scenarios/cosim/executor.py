@@ -102,8 +102,9 @@ def run_day(engine: Engine, instance: Instance, dispatcher: Dispatcher, *, end_s
                     engine.abandon_trip(x.index)
                     ledger.strand(x)
             elif x.state == BusState.CHARGING:
+                # the charger feeds the pack and, meanwhile, the bus's own auxiliaries
                 gain = max(float(soc[x.index] - soc_before[x.index]), 0.0) * battery.capacity_j
-                ledger.charged(x, gain, now, dt)
+                ledger.charged(x, gain + float(aux_w[x.index]) * dt, now, dt)
             elif x.state == BusState.DEADHEADING:
                 leg = instance.deadheads.leg(x.src, x.dest)
                 if now - started_at[x.index] >= leg.time_s:
