@@ -356,6 +356,7 @@ class PlanningConfig:
     method: str = rule("auto", choices=PLAN_METHODS)
     milp_time_limit_s: float = rule(_SP.milp_time_limit_s, lo=0.0, lo_open=True, hi=86400.0)
     milp_max_trips: int = rule(_SP.milp_max_trips, lo=0)
+    milp_node_limit: int = rule(_SP.milp_node_limit, lo=1)
     arrival_buffer_soc: float = rule(_SP.arrival_buffer_soc, lo=0.0, hi=0.5)
     min_charge_s: float = rule(_SP.min_charge_s, key="min_charge_min", scale=60.0, lo=0.0, hi=600.0)
     max_gap_s: Optional[float] = rule(_SP.max_gap_s, lo=0.0, lo_open=True)

@@ -140,7 +140,8 @@ def solve_milp(instance: Instance, config: StaticPlanConfig = StaticPlanConfig()
     integrality[os_:os_ + n] = 1
     mat = coo_matrix((rows.v, (rows.r, rows.c)), shape=(rows.n, nv)).tocsr()
     res = milp(cost, constraints=LinearConstraint(mat, rows.lo, rows.hi), integrality=integrality,
-               bounds=Bounds(lo, hi), options={"time_limit": config.milp_time_limit_s, "disp": False})
+               bounds=Bounds(lo, hi), options={"time_limit": config.milp_time_limit_s,
+                                                     "node_limit": config.milp_node_limit, "disp": False})
     if res.x is None:
         return None
     x = res.x
@@ -161,6 +162,6 @@ def solve_milp(instance: Instance, config: StaticPlanConfig = StaticPlanConfig()
                 start = float(arcs["charge_start_s"][a])
                 slots.append(ChargingSlot(bid, instance.chargers[arcs["charger"][a]].charger_id, trips[v].trip_id,
                                           start, start + q / float(arcs["charge_rate_w"][a]), q))
-    status = "optimal" if res.status == 0 else "time_limit"
+    status = "optimal" if res.status == 0 else "limit"  # node or time limit: best found
     return Plan(tuple(blocks), tuple(slots), "milp", status, time.perf_counter() - t0,
                 fleet_lower_bound(instance, energy_j), config.safety_margin, float(res.fun), config.arrival_buffer_soc)

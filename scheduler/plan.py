@@ -26,14 +26,19 @@ class StaticPlanConfig:
     min_charge_s: float = 300.0
     milp_max_trips: int = 120
     milp_time_limit_s: float = 30.0
+    # HiGHS stops after this many branch-and-bound nodes: unlike the time limit, the node count
+    # does not depend on the machine's load, so the same instance always gives the same plan
+    milp_node_limit: int = 300
     max_gap_s: float | None = 7200.0
     fleet_weight_eur: float = 1000.0
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.safety_margin) and 0.5 <= self.safety_margin <= 3.0):
             raise InputError(f"static plan safety_margin: must be in [0.5, 3], got {self.safety_margin!r}")
-        if self.min_charge_s < 0 or self.milp_time_limit_s <= 0 or self.milp_max_trips < 0:
-            raise InputError("static plan min_charge_s/milp_time_limit_s/milp_max_trips: out of range")
+        if self.min_charge_s < 0 or self.milp_time_limit_s <= 0 or self.milp_max_trips < 0 \
+                or self.milp_node_limit < 1:
+            raise InputError("static plan min_charge_s/milp_time_limit_s/milp_max_trips/milp_node_limit: "
+                             "out of range")
         if self.max_gap_s is not None and self.max_gap_s <= 0:
             raise InputError("static plan max_gap_s: must be positive or None")
 

@@ -75,7 +75,8 @@ def test_default_scenario_values():
     # the plant's buses feel the scenario's weather
     assert s.plant.fleet.ambient_temperature_c == 0.0 and s.plant.fleet.heating_w_per_k == 600.0
     assert s.planning.static_config() == StaticPlanConfig(safety_margin=1.15, arrival_buffer_soc=0.03,
-                                                          min_charge_s=300.0, milp_time_limit_s=10.0)
+                                                          min_charge_s=300.0, milp_time_limit_s=60.0,
+                                                          milp_node_limit=300)
 
 
 def test_text_and_file_give_the_same_scenario(tmp_path):
