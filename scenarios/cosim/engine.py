@@ -26,7 +26,7 @@ from ecp.errors import InputError
 from scenarios.plant import (FleetDistributions, PassengerDemand, Plant, SensorParams, SumoState,
                              draw_fleet)
 from sumo_nets.build import BuiltNetwork
-from sumo_nets.lines import edge_offsets, line_route
+from sumo_nets.lines import line_route
 
 from .coupling import SumoSession, write_bus_vtype
 from .traffic import write_background_demand
@@ -102,7 +102,6 @@ class Engine:
         setup.work_dir.mkdir(parents=True, exist_ok=True)
         self.lines = {ln.line_id: ln for ln in built.lines}
         self._routes: dict = {}
-        self._offsets: dict = {}
         dist = setup.fleet or FleetDistributions(ambient_temperature_c=setup.ambient_temperature_c)
         self.buses = draw_fleet(setup.n_buses, setup.seed, dist)
         self.bus_ids = setup.bus_ids or tuple(f"bus_{k:03d}" for k in range(setup.n_buses))
@@ -133,7 +132,6 @@ class Engine:
         self._samples: dict = {}
         self._trace: list[dict] = []
         self._next_trace = setup.begin_s
-        self._trip_count = 0
         self.teleports = 0
         self.collisions = 0
         self.last_truth = None
@@ -146,7 +144,6 @@ class Engine:
                 raise InputError(f"line {line_id!r} not in network {self.setup.built.name!r} "
                                  f"(known: {', '.join(self.lines)})")
             self._routes[line_id] = line_route(self.setup.built, line_id)
-            self._offsets[line_id] = edge_offsets(self.setup.built, line_id)
         return self._routes[line_id]
 
     # ------------------------------------------------------------------ control
@@ -163,7 +160,6 @@ class Engine:
             raise InputError(f"{self.bus_ids[bus]} is already on trip {self._trip[bus].trip_id}")
         route = self.route(line_id)
         line = self.lines[line_id]
-        self._trip_count += 1
         vid = f"{self.bus_ids[bus]}.{trip_id}"
         self.sumo.add_bus(vid, f"line_{line_id}", depart_pos_m=line.depart_pos_m,
                           arrival_pos_m=line.arrival_pos_m)
