@@ -39,22 +39,18 @@ class BusParams:
     loss: LossModel = DEFAULT_LOSS_MAP
 
     def __post_init__(self) -> None:
-        checks = {
-            "rolling_coef": lambda x: x >= 0,
-            "aero_coef_kg_per_m": lambda x: x >= 0,
-            "effective_mass_factor": lambda x: x >= 1,
-            "accel_limit_mps2": lambda x: x > 0,
-            "decel_limit_mps2": lambda x: x < 0,
-            "lateral_accel_limit_mps2": lambda x: x > 0,
-            "aux_power_w": lambda x: x >= 0,
+        rules = {  # field -> (test, the rule as the message states it)
+            "rolling_coef": (lambda x: x >= 0, ">= 0"),
+            "aero_coef_kg_per_m": (lambda x: x >= 0, ">= 0"),
+            "effective_mass_factor": (lambda x: x >= 1, ">= 1"),
+            "accel_limit_mps2": (lambda x: x > 0, "> 0"),
+            "decel_limit_mps2": (lambda x: x < 0, "< 0"),
+            "lateral_accel_limit_mps2": (lambda x: x > 0, "> 0"),
+            "aux_power_w": (lambda x: x >= 0, ">= 0"),
         }
-        rules = {"rolling_coef": ">= 0", "aero_coef_kg_per_m": ">= 0",
-                 "effective_mass_factor": ">= 1", "accel_limit_mps2": "> 0",
-                 "decel_limit_mps2": "< 0", "lateral_accel_limit_mps2": "> 0",
-                 "aux_power_w": ">= 0"}
-        for name, ok in checks.items():
+        for name, (ok, rule) in rules.items():
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or not ok(value):
-                raise InputError(f"BusParams.{name}: must be finite and {rules[name]}, got {value!r}")
+                raise InputError(f"BusParams.{name}: must be finite and {rule}, got {value!r}")
         if not callable(self.loss):
             raise InputError("BusParams.loss: must be a callable (speed_mps, force_n) -> loss_w")

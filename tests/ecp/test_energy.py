@@ -102,3 +102,13 @@ def test_energy_is_additive_when_split_at_a_stop(route, mass, speed):
 def test_energy_grows_with_mass_on_a_flat_route_from_rest(route, mass, extra):
     prof = ecp.predict_velocity(route, 0, 0.0, P)
     assert ecp.remaining_energy_j(prof, mass + extra, P) > ecp.remaining_energy_j(prof, mass, P)
+
+
+@pytest.mark.parametrize("field, value, rule", [
+    ("decel_limit_mps2", 0.5, "< 0"), ("accel_limit_mps2", 0.0, "> 0"),
+    ("effective_mass_factor", 0.9, ">= 1"), ("aux_power_w", float("nan"), ">= 0"),
+    ("rolling_coef", -0.01, ">= 0"),
+])
+def test_bus_params_reject_out_of_range_values(field, value, rule):
+    with pytest.raises(ecp.InputError, match=rf"BusParams\.{field}: must be finite and {rule}"):
+        ecp.BusParams(**{field: value})
