@@ -8,6 +8,7 @@ can serve as a loss model.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
@@ -205,6 +206,32 @@ class LossMap:
         t -= j
         c0, c1, c2, c3 = (float(x) for x in self._cells[i * (nf - 1) + j])
         return c0 + t * c1 + s * (c2 + t * c3)
+
+    def with_regen_limit(self, limit_w: float) -> "LossMap":
+        r"""This map with an electrical regeneration limit at the inverter DC link.
+
+        Regenerative electrical power beyond ``limit_w`` cannot reach the battery: the
+        friction brakes take it, so it counts as loss. On every grid point
+
+        .. math:: P'_{loss}(v, F) = P_{loss}(v, F) + \max(0, -(F v + P_{loss}(v, F)) - P_{lim})
+
+        Motoring points (and regeneration within the limit) are unchanged. The result is a
+        :class:`LossMap` on the same grid, so the compiled kernels use it as they are.
+
+        Parameters
+        ----------
+        limit_w : largest electrical regeneration power [W], finite and >= 0.
+        """
+        try:
+            limit = float(limit_w)
+        except (TypeError, ValueError):
+            raise InputError(f"LossMap.with_regen_limit.limit_w: not a number, got {limit_w!r}") from None
+        if not (math.isfinite(limit) and limit >= 0.0):
+            raise InputError(f"LossMap.with_regen_limit.limit_w: must be finite and >= 0, got {limit_w!r}")
+        vv, ff = np.meshgrid(self.speed_grid_mps, self.force_grid_n, indexing="ij")
+        electrical_w = ff * vv + self.loss_w
+        extra = np.maximum(-electrical_w - limit, 0.0)
+        return LossMap(self.speed_grid_mps.copy(), self.force_grid_n.copy(), self.loss_w + extra)
 
 
 def synthetic_loss_map(drive: DriveLine = DriveLine(), *, max_speed_mps: float = 25.0,

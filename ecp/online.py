@@ -1,6 +1,7 @@
 """The on-line predictor of one bus: eqs. (1)-(15) fed step by step (section II)."""
 from __future__ import annotations
 
+import copy
 import math
 from collections import OrderedDict
 from enum import IntFlag
@@ -302,3 +303,31 @@ class OnlineECP:
     @property
     def energy_consumed_j(self) -> float:
         return self._energy_j
+
+    def with_params(self, params: BusParams, *, mass_factor: float = 1.0) -> "OnlineECP":
+        """A predictor with new parameters that continues this one's trip.
+
+        The prediction tables are rebuilt for ``params``; the state is carried over: the
+        consumed-energy integral, the last time and power, speed, matched point, the tracker
+        (copied, so this object stays usable) and the held mass, multiplied by
+        ``mass_factor`` (a caller that scales the ECAS mass it feeds rescales the held one
+        with it). ``.last`` is kept until the next update.
+
+        Parameters
+        ----------
+        params : the new vehicle model and prediction limits.
+        mass_factor : factor on the held mass [-], finite and > 0.
+        """
+        if not isinstance(params, BusParams):
+            raise InputError("OnlineECP.with_params.params: must be a BusParams")
+        if not (isinstance(mass_factor, (int, float)) and math.isfinite(mass_factor)
+                and mass_factor > 0):
+            raise InputError(f"OnlineECP.with_params.mass_factor: must be finite and > 0, "
+                             f"got {mass_factor!r}")
+        new = OnlineECP(self.route, params)
+        new.tracker = copy.copy(self.tracker)
+        for name in ("_mass_registered", "_energy_j", "_last_time", "_last_power", "_speed",
+                     "_index", "_distance", "last"):
+            setattr(new, name, getattr(self, name))
+        new._mass = None if self._mass is None else self._mass * float(mass_factor)
+        return new
