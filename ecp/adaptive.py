@@ -1,0 +1,740 @@
+"""Adaptive prediction mode: the on-line ECP with parameters learned from its own signals.
+
+The paper's conclusion proposes an adaptive longitudinal model that estimates the rolling
+resistance on-line, and on-line driver characterisation through non-constant acceleration
+limits. :class:`AdaptiveECP` wraps an :class:`ecp.online.OnlineECP` and, from the same
+inputs only (measured speed, U I, the matched point, the processed ECAS mass), learns
+
+* the rolling-resistance coefficient and a mass scale (true mass / processed ECAS mass) by
+  recursive least squares on the longitudinal model (:class:`ParameterRLS`);
+* the driver's acceleration and braking limits (:class:`ForgettingMean` of the acceleration
+  in launch and braking phases);
+* the electrical regeneration limit of the inverter (:class:`RegenLimitEstimator`), which the
+  paper's model lacks; the predictor then uses :meth:`ecp.loss.LossMap.with_regen_limit`.
+
+The predictor is re-parameterised only when a standstill begins and a learned value moved by
+more than a tolerance, so the per-update cost stays that of the core plus a few float
+operations; the trip's consumed energy, tracker and mass carry over
+(:meth:`ecp.online.OnlineECP.with_params`).
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+from numba import njit
+
+from . import _kernels
+from .errors import InputError
+from .loss import LossMap
+from .online import ECPEstimate, ECPFlag, OnlineECP
+from .params import GRAVITY_MPS2, BusParams
+from .route import Route
+
+@njit(cache=True, nogil=True)
+def _invert_force(cells, v0, sv, smax, f0, sf, tmax, nf1, power_w, speed_mps):
+    """Wheel force [N] with ``F v + loss(v, F) = power_w``: two fixed-point steps from
+    ``F = P / v`` (d loss / dF / v is a few per cent, so two steps leave ~1e-3 relative)."""
+    f = power_w / speed_mps
+    for _ in range(2):
+        f = (power_w - _kernels.loss_map(cells, v0, sv, smax, f0, sf, tmax, nf1, speed_mps, f)) \
+            / speed_mps
+    return f
+
+
+#: ECP flags after which a sample says nothing reliable about the vehicle.
+_UNTRUSTED = int(ECPFlag.BAD_SPEED | ECPFlag.BAD_POWER | ECPFlag.BAD_TIME
+                 | ECPFlag.MASS_UNREGISTERED)
+
+
+def _finite(*xs: float) -> bool:
+    for x in xs:
+        if not (isinstance(x, (int, float)) and math.isfinite(x)):
+            return False
+    return True
+
+
+class ParameterRLS:
+    r"""Recursive least squares for the mass scale and rolling resistance, in plain floats.
+
+    Regression (per sample or window, :meth:`update_force`):
+
+    .. math:: F_{meas} - c_a v^2 = k_m\, m_{ecas} (f_m a + g \sin\theta)
+              + (k_m c_r)\, m_{ecas}\, g \cos\theta
+
+    with :math:`\theta = [k_m, k_m c_r]`. Both sides are divided by the ECAS weight
+    :math:`m_{ecas} g`, so the unknowns and regressors are of order one and the noise is in
+    N per N of weight; the estimator is then a Kalman filter for a random-walk parameter
+    written as exponentially weighted RLS: ``P`` is the covariance of theta [-], the prior
+    is its start, and ``noise_std`` the standard deviation of the normalised residual.
+
+    Parameters
+    ----------
+    rolling_coef, mass_scale : prior values [-].
+    rolling_coef_std, mass_scale_std : prior standard deviations [-]; they are also the
+        caps on the standard deviations, so forgetting never winds the covariance up beyond
+        the prior while the signal does not excite a direction (cruising only).
+    forgetting : factor lambda in (0, 1] per update [-].
+    noise_std : standard deviation of the normalised residual [-].
+    mass_scale_range, rolling_coef_range : clamps (physical ranges) of the estimates.
+    """
+
+    def __init__(self, rolling_coef: float = 0.007, mass_scale: float = 1.0, *,
+                 rolling_coef_std: float = 0.0015, mass_scale_std: float = 0.05,
+                 forgetting: float = 0.999, noise_std: float = 3e-3,
+                 mass_scale_range: tuple[float, float] = (0.8, 1.2),
+                 rolling_coef_range: tuple[float, float] = (0.002, 0.02)) -> None:
+        o = "ParameterRLS"
+        for name, value, ok, rule in (
+                ("rolling_coef", rolling_coef, rolling_coef >= 0, ">= 0"),
+                ("mass_scale", mass_scale, mass_scale > 0, "> 0"),
+                ("rolling_coef_std", rolling_coef_std, rolling_coef_std > 0, "> 0"),
+                ("mass_scale_std", mass_scale_std, mass_scale_std > 0, "> 0"),
+                ("forgetting", forgetting, 0 < forgetting <= 1, "in (0, 1]"),
+                ("noise_std", noise_std, noise_std > 0, "> 0")):
+            if not _finite(value) or not ok:
+                raise InputError(f"{o}.{name}: must be finite and {rule}, got {value!r}")
+        for name, (lo, hi) in (("mass_scale_range", mass_scale_range),
+                               ("rolling_coef_range", rolling_coef_range)):
+            if not (_finite(lo, hi) and 0 <= lo < hi):
+                raise InputError(f"{o}.{name}: must be (low, high) with 0 <= low < high")
+        self._km_lo, self._km_hi = float(mass_scale_range[0]), float(mass_scale_range[1])
+        self._cr_lo, self._cr_hi = float(rolling_coef_range[0]), float(rolling_coef_range[1])
+        k = min(max(float(mass_scale), self._km_lo), self._km_hi)
+        c = min(max(float(rolling_coef), self._cr_lo), self._cr_hi)
+        self._t1, self._t2 = k, k * c
+        # covariance of theta: theta2 = k c, so its prior std is about k * std(c_r)
+        self._p11_max = float(mass_scale_std) ** 2
+        self._p22_max = (k * float(rolling_coef_std)) ** 2
+        self._p11, self._p12, self._p22 = self._p11_max, 0.0, self._p22_max
+        self._lam = float(forgetting)
+        self._r = float(noise_std) ** 2
+        self.n_updates = 0
+
+    # ---------------------------------------------------------------- estimates
+    @property
+    def mass_scale(self) -> float:
+        """Estimated true mass / processed ECAS mass [-]."""
+        return self._t1
+
+    @property
+    def rolling_coef(self) -> float:
+        """Estimated rolling-resistance coefficient c_r [-]."""
+        return self._t2 / self._t1
+
+    @property
+    def mass_scale_var(self) -> float:
+        """Variance of the mass scale [-]."""
+        return self._p11
+
+    @property
+    def rolling_coef_var(self) -> float:
+        """Variance of c_r [-], by the delta method on c_r = theta2 / theta1."""
+        t1, t2 = self._t1, self._t2
+        g1, g2 = -t2 / (t1 * t1), 1.0 / t1
+        return g1 * g1 * self._p11 + 2.0 * g1 * g2 * self._p12 + g2 * g2 * self._p22
+
+    # ---------------------------------------------------------------- updates
+    def update(self, y: float, phi1: float, phi2: float) -> bool:
+        """One RLS step on the normalised regression ``y = phi1 k_m + phi2 k_m c_r``.
+
+        Returns False (and changes nothing) for non-finite input.
+        """
+        if not (math.isfinite(y) and math.isfinite(phi1) and math.isfinite(phi2)):
+            return False
+        lam = self._lam
+        p11, p12, p22 = self._p11 / lam, self._p12 / lam, self._p22 / lam
+        # Cap the variances at the prior (congruence by a diagonal keeps P positive definite).
+        if p11 > self._p11_max:
+            f = math.sqrt(self._p11_max / p11)
+            p11, p12 = self._p11_max, p12 * f
+        if p22 > self._p22_max:
+            f = math.sqrt(self._p22_max / p22)
+            p22, p12 = self._p22_max, p12 * f
+        g1 = p11 * phi1 + p12 * phi2
+        g2 = p12 * phi1 + p22 * phi2
+        den = self._r + phi1 * g1 + phi2 * g2
+        if not (den > 0.0 and math.isfinite(den)):
+            return False
+        e = y - (phi1 * self._t1 + phi2 * self._t2)
+        k1, k2 = g1 / den, g2 / den
+        t1 = self._t1 + k1 * e
+        t2 = self._t2 + k2 * e
+        # clamp to the physical ranges: k_m first, then c_r = t2 / t1 within its range
+        t1 = min(max(t1, self._km_lo), self._km_hi)
+        t2 = min(max(t2, t1 * self._cr_lo), t1 * self._cr_hi)
+        self._t1, self._t2 = t1, t2
+        self._p11 = p11 - k1 * g1
+        self._p12 = p12 - k1 * g2
+        self._p22 = p22 - k2 * g2
+        self.n_updates += 1
+        return True
+
+    def update_force(self, force_n: float, speed_mps: float, accel_mps2: float,
+                     mass_ecas_kg: float, grade: float = 0.0, *,
+                     aero_coef_kg_per_m: float = 3.36,
+                     effective_mass_factor: float = 1.02) -> bool:
+        """One step from a measured wheel force [N] at a speed [m/s], acceleration [m/s^2],
+        processed ECAS mass [kg] and road grade [-] (rise/run). False for unusable input."""
+        if not _finite(force_n, speed_mps, accel_mps2, mass_ecas_kg, grade) or mass_ecas_kg <= 0:
+            return False
+        w = mass_ecas_kg * GRAVITY_MPS2
+        cos = 1.0 / math.sqrt(1.0 + grade * grade)
+        y = (force_n - aero_coef_kg_per_m * speed_mps * speed_mps) / w
+        return self.update(y, effective_mass_factor * accel_mps2 / GRAVITY_MPS2 + grade * cos, cos)
+
+
+class ForgettingMean:
+    """Exponentially forgetting weighted mean, O(1) per update.
+
+    ``value = sum(lambda^age w x) / sum(lambda^age w)``, started from a prior of weight
+    ``prior_weight``. Non-finite samples or weights <= 0 change nothing.
+    """
+
+    def __init__(self, prior: float, prior_weight: float, forgetting: float = 0.999) -> None:
+        if not (_finite(prior, prior_weight, forgetting) and prior_weight >= 0
+                and 0 < forgetting <= 1):
+            raise InputError("ForgettingMean: prior and prior_weight must be finite "
+                             "(weight >= 0), forgetting in (0, 1]")
+        self._sw = float(prior_weight)
+        self._sx = float(prior) * float(prior_weight)
+        self._prior = float(prior)
+        self._lam = float(forgetting)
+        self.evidence = 0.0  #: sum of the data weights, without forgetting
+
+    def add(self, x: float, weight: float = 1.0) -> None:
+        if not (math.isfinite(x) and math.isfinite(weight) and weight > 0.0):
+            return
+        lam = self._lam
+        self._sw = lam * self._sw + weight
+        self._sx = lam * self._sx + weight * x
+        self.evidence += weight
+
+    @property
+    def value(self) -> float:
+        return self._sx / self._sw if self._sw > 0.0 else self._prior
+
+
+class ForgettingHistogram:
+    """Exponentially forgetting weighted histogram on a fixed grid: O(1) per update, a
+    quantile in O(bins) (asked only when re-parameterising).
+
+    Forgetting without touching every bin: each new sample's weight is multiplied by a
+    growing factor ``lambda^-n`` instead of shrinking the old ones; all bins are rescaled
+    once the factor gets large. Samples outside ``[low, high]`` count in the edge bins.
+
+    Parameters
+    ----------
+    low, high : range of the grid; bins : number of bins.
+    forgetting : lambda in (0, 1] per sample.
+    prior, prior_weight : a prior sample and its weight (0: none).
+    """
+
+    def __init__(self, low: float, high: float, bins: int, forgetting: float = 0.999,
+                 prior: Optional[float] = None, prior_weight: float = 0.0) -> None:
+        if not (_finite(low, high, forgetting, prior_weight) and low < high and bins >= 1
+                and 0 < forgetting <= 1 and prior_weight >= 0):
+            raise InputError("ForgettingHistogram: needs finite low < high, bins >= 1, "
+                             "forgetting in (0, 1], prior_weight >= 0")
+        self._lo, self._n = float(low), int(bins)
+        self._width = (float(high) - float(low)) / self._n
+        self._inv = 1.0 / self._width
+        self._w = [0.0] * self._n
+        self._total = 0.0
+        self._grow = 1.0
+        self._inv_lam = 1.0 / float(forgetting)
+        self.evidence = 0.0  #: sum of the data weights, without forgetting
+        if prior is not None and prior_weight > 0:
+            self._add(float(prior), float(prior_weight))
+
+    def _add(self, x: float, weight: float) -> None:
+        k = int((x - self._lo) * self._inv)
+        k = 0 if k < 0 else (self._n - 1 if k >= self._n else k)
+        w = weight * self._grow
+        self._w[k] += w
+        self._total += w
+        self._grow *= self._inv_lam
+        if self._grow > 1e100:
+            f = 1.0 / self._grow
+            self._w = [b * f for b in self._w]
+            self._total *= f
+            self._grow = 1.0
+
+    def add(self, x: float, weight: float = 1.0) -> None:
+        """Add a sample; non-finite samples or weights <= 0 change nothing."""
+        if not (math.isfinite(x) and math.isfinite(weight) and weight > 0.0):
+            return
+        self._add(x, weight)
+        self.evidence += weight
+
+    def quantile(self, q: float) -> float:
+        """The q-quantile (0..1), linear within the bin; the grid's middle when empty."""
+        if not self._total > 0.0:
+            return self._lo + 0.5 * self._n * self._width
+        target = min(max(q, 0.0), 1.0) * self._total
+        acc = 0.0
+        for k, b in enumerate(self._w):
+            if acc + b >= target and b > 0.0:
+                return self._lo + (k + (target - acc) / b) * self._width
+            acc += b
+        return self._lo + self._n * self._width
+
+
+class RegenLimitEstimator:
+    """The largest electrical regeneration power the bus delivers [W].
+
+    A braking window whose measured electrical power is well above (less negative than)
+    what the model predicts for the measured deceleration is *saturated*: the inverter
+    delivered its limit and the friction brakes took the rest. The estimate is the
+    forgetting mean of the regenerated power of saturated windows (each contributing the
+    largest of its samples, since a window may start or end unsaturated), but never less
+    than the largest regeneration seen unsaturated. Without saturated windows there is no
+    evidence of a limit and :attr:`limit_w` is None.
+
+    Parameters
+    ----------
+    prior_w : a prior limit [W] (e.g. the fleet's), or None.
+    margin_w, margin_fraction : a window is saturated when the model's regeneration exceeds
+        the measured by more than ``max(margin_w, margin_fraction * measured)``: speed noise
+        makes the model's power uncertain by several kW.
+    """
+
+    def __init__(self, prior_w: Optional[float] = None, *, margin_w: float = 10e3,
+                 margin_fraction: float = 0.15, forgetting: float = 0.99,
+                 limit_range_w: tuple[float, float] = (10e3, 500e3)) -> None:
+        if prior_w is not None and not (_finite(prior_w) and prior_w > 0):
+            raise InputError(f"RegenLimitEstimator.prior_w: must be finite and > 0, got {prior_w!r}")
+        self._mean = ForgettingMean(0.0 if prior_w is None else float(prior_w),
+                                    0.0 if prior_w is None else 1.0, forgetting)
+        self._margin_w, self._margin_frac = float(margin_w), float(margin_fraction)
+        self._lo, self._hi = float(limit_range_w[0]), float(limit_range_w[1])
+        self._has = prior_w is not None
+        self.max_unsaturated_w = 0.0
+        self.saturated_windows = 0
+
+    def add_window(self, measured_w: float, peak_regen_w: float, model_w: float) -> None:
+        """One braking window: its mean measured power [W] (< 0), the largest regenerated
+        power of its samples [W] (> 0) and the model's electrical power [W] without limit."""
+        if not _finite(measured_w, peak_regen_w, model_w) or measured_w >= 0.0:
+            return
+        if model_w < measured_w - max(self._margin_w, -self._margin_frac * measured_w):
+            self._mean.add(min(max(peak_regen_w, self._lo), self._hi))
+            self._has = True
+            self.saturated_windows += 1
+        elif -measured_w > self.max_unsaturated_w:
+            self.max_unsaturated_w = -measured_w
+
+    @property
+    def limit_w(self) -> Optional[float]:
+        if not self._has:
+            return None
+        return min(max(self._mean.value, self.max_unsaturated_w, self._lo), self._hi)
+
+
+@dataclass(frozen=True)
+class LearnedParams:
+    """What the adaptive mode learned about one bus (SI units), or a prior for a new bus.
+
+    ``regen_limit_w`` None means no regeneration limit was observed.
+    """
+
+    rolling_coef: float
+    mass_scale: float
+    accel_limit_mps2: float
+    decel_limit_mps2: float
+    regen_limit_w: Optional[float] = None
+    rolling_coef_var: float = 0.0015 ** 2
+    mass_scale_var: float = 0.05 ** 2
+
+    def __post_init__(self) -> None:
+        rules = (("rolling_coef", lambda x: x >= 0, ">= 0"),
+                 ("mass_scale", lambda x: x > 0, "> 0"),
+                 ("accel_limit_mps2", lambda x: x > 0, "> 0"),
+                 ("decel_limit_mps2", lambda x: x < 0, "< 0"),
+                 ("rolling_coef_var", lambda x: x > 0, "> 0"),
+                 ("mass_scale_var", lambda x: x > 0, "> 0"))
+        for name, ok, rule in rules:
+            value = getattr(self, name)
+            if not _finite(value) or not ok(value):
+                raise InputError(f"LearnedParams.{name}: must be finite and {rule}, got {value!r}")
+        if self.regen_limit_w is not None and not (_finite(self.regen_limit_w)
+                                                   and self.regen_limit_w > 0):
+            raise InputError(f"LearnedParams.regen_limit_w: must be None or finite and > 0, "
+                             f"got {self.regen_limit_w!r}")
+
+    @classmethod
+    def fleet_mean(cls, items: Sequence["LearnedParams"]) -> "LearnedParams":
+        """The average of several buses' learned values, as a prior for a new bus; the
+        variances add the spread between buses (a new bus is one of them, not their mean)."""
+        items = list(items)
+        if not items or not all(isinstance(x, cls) for x in items):
+            raise InputError("LearnedParams.fleet_mean: needs a non-empty sequence of LearnedParams")
+        n = len(items)
+
+        def mean(name):
+            return sum(getattr(x, name) for x in items) / n
+
+        def spread(name):
+            m = mean(name)
+            return sum((getattr(x, name) - m) ** 2 for x in items) / n
+
+        regen = [x.regen_limit_w for x in items if x.regen_limit_w is not None]
+        return cls(mean("rolling_coef"), mean("mass_scale"), mean("accel_limit_mps2"),
+                   mean("decel_limit_mps2"), sum(regen) / len(regen) if regen else None,
+                   mean("rolling_coef_var") + spread("rolling_coef"),
+                   mean("mass_scale_var") + spread("mass_scale"))
+
+
+@dataclass(frozen=True)
+class AdaptiveSettings:
+    """Thresholds of the adaptive mode (SI units); see the comments in :class:`AdaptiveECP`.
+
+    Sample selection for the RLS: mean speed above ``min_speed_mps``, power at the wheels
+    between ``min_power_w`` and ``max_power_w``, |a| below ``max_abs_accel_mps2``; windows of
+    ``window_samples`` consecutive such samples. Driver limits use accelerations beyond
+    ``phase_accel_mps2`` at speeds above ``phase_speed_mps``. A learned value is applied
+    when it moved by more than its ``tol_*`` and has at least the ``min_*`` evidence.
+    """
+
+    min_speed_mps: float = 3.0
+    min_power_w: float = 5e3
+    max_power_w: float = 160e3
+    max_abs_accel_mps2: float = 1.5
+    window_samples: int = 3
+    max_dt_s: float = 5.0
+    phase_accel_mps2: float = 0.2
+    phase_speed_mps: float = 0.3
+    limits_forgetting: float = 0.9995
+    prior_weight_m: float = 30.0
+    accel_range_mps2: tuple[float, float] = (0.3, 2.5)
+    decel_range_mps2: tuple[float, float] = (-3.0, -0.3)
+    tol_rolling_coef: float = 1.5e-4
+    tol_mass_scale: float = 0.005
+    tol_accel_mps2: float = 0.03
+    tol_regen_w: float = 3e3
+    min_rls_updates: int = 20
+    min_phase_distance_m: float = 100.0
+    min_saturated_windows: int = 3
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            vals = value if isinstance(value, tuple) else (value,)
+            if not all(_finite(v) for v in vals):
+                raise InputError(f"AdaptiveSettings.{f.name}: must be finite, got {value!r}")
+        if self.window_samples < 1 or int(self.window_samples) != self.window_samples:
+            raise InputError("AdaptiveSettings.window_samples: must be an integer >= 1")
+        if not 0 < self.limits_forgetting <= 1:
+            raise InputError("AdaptiveSettings.limits_forgetting: must be in (0, 1]")
+        if not (0 < self.accel_range_mps2[0] < self.accel_range_mps2[1]):
+            raise InputError("AdaptiveSettings.accel_range_mps2: must be 0 < low < high")
+        if not (self.decel_range_mps2[0] < self.decel_range_mps2[1] < 0):
+            raise InputError("AdaptiveSettings.decel_range_mps2: must be low < high < 0")
+        if not (0 <= self.min_power_w < self.max_power_w):
+            raise InputError("AdaptiveSettings.min_power_w/max_power_w: need 0 <= min < max")
+
+
+class AdaptiveEstimators:
+    """The learning state of one bus: RLS, driver limits, regen limit, standstill power."""
+
+    def __init__(self, params: BusParams, prior: Optional[LearnedParams],
+                 settings: AdaptiveSettings) -> None:
+        s = settings
+        p = prior if prior is not None else LearnedParams(
+            params.rolling_coef, 1.0, params.accel_limit_mps2, params.decel_limit_mps2)
+        # floors on the prior spread: a fleet prior's variance may be tiny, but this bus's
+        # ECAS bias and tyres are its own, and the prior std also caps the forgetting
+        self.rls = ParameterRLS(p.rolling_coef, p.mass_scale,
+                                rolling_coef_std=max(math.sqrt(p.rolling_coef_var), 3e-4),
+                                mass_scale_std=max(math.sqrt(p.mass_scale_var), 0.01))
+        lo, hi = s.accel_range_mps2
+        dlo, dhi = s.decel_range_mps2
+        bins = lambda a, b: max(1, int(round((b - a) / 0.02)))  # noqa: E731 - 0.02 m/s^2 bins
+        self.accel = ForgettingHistogram(lo, hi, bins(lo, hi), s.limits_forgetting,
+                                         p.accel_limit_mps2, s.prior_weight_m)
+        self.decel = ForgettingHistogram(dlo, dhi, bins(dlo, dhi), s.limits_forgetting,
+                                         p.decel_limit_mps2, s.prior_weight_m)
+        self.regen = RegenLimitEstimator(p.regen_limit_w)
+        # power drawn at standstill (auxiliaries if the sensor sees them; ~0 at the inverter)
+        self.standstill_power = ForgettingMean(0.0, 1.0, 0.99)
+
+    def learned(self, settings: AdaptiveSettings) -> LearnedParams:
+        s = settings
+        lo, hi = s.accel_range_mps2
+        dlo, dhi = s.decel_range_mps2
+        return LearnedParams(
+            self.rls.rolling_coef, self.rls.mass_scale,
+            min(max(self.accel.quantile(0.5), lo), hi),
+            min(max(self.decel.quantile(0.5), dlo), dhi),
+            self.regen.limit_w, max(self.rls.rolling_coef_var, 1e-14),
+            max(self.rls.mass_scale_var, 1e-14))
+
+
+class AdaptiveECP:
+    """The on-line ECP with on-line estimation of c_r, mass scale, driver limits and regen
+    limit (issue #6's ``adaptive`` mode).
+
+    Same :meth:`update` / :meth:`update_xy` signatures and :attr:`last` as
+    :class:`ecp.online.OnlineECP`. The estimators see only the ECP's inputs and its own
+    matched point and processed mass, never the plant's truth.
+
+    Parameters
+    ----------
+    route : the trip's route.
+    params : the nominal model (Table I); its loss model should be a
+        :class:`ecp.loss.LossMap` for the regeneration limit to be applied.
+    prior : learned values to start from (e.g. :meth:`LearnedParams.fleet_mean`); None starts
+        from ``params`` with a mass scale of 1.
+    settings : thresholds and tolerances.
+    initial_mass_kg, tracker_options : as for :class:`ecp.online.OnlineECP`.
+    """
+
+    def __init__(self, route: Route, params: BusParams = BusParams(), *,
+                 prior: Optional[LearnedParams] = None,
+                 settings: AdaptiveSettings = AdaptiveSettings(),
+                 initial_mass_kg: Optional[float] = None,
+                 _estimators: Optional[AdaptiveEstimators] = None, **tracker_options) -> None:
+        if not isinstance(params, BusParams):
+            raise InputError("AdaptiveECP.params: must be a BusParams")
+        if prior is not None and not isinstance(prior, LearnedParams):
+            raise InputError("AdaptiveECP.prior: must be a LearnedParams or None")
+        if not isinstance(settings, AdaptiveSettings):
+            raise InputError("AdaptiveECP.settings: must be an AdaptiveSettings")
+        self.route = route
+        self.base_params = params
+        self.settings = settings
+        self._tracker_options = tracker_options
+        self.est = _estimators if _estimators is not None else \
+            AdaptiveEstimators(params, prior, settings)
+        self._base_loss = params.loss
+        self._loss_kernel = ((params.loss._cells,) + params.loss._grid_consts
+                             if isinstance(params.loss, LossMap) else None)
+        self._regen_maps: dict[float, LossMap] = {}
+        # what the predictor uses now; a prior counts as learned from the start
+        self.applied = LearnedParams(params.rolling_coef, 1.0, params.accel_limit_mps2,
+                                     params.decel_limit_mps2, None)
+        self.ecp = OnlineECP(route, params, initial_mass_kg=initial_mass_kg, **tracker_options)
+        self.reparameterisations = 0
+        if prior is not None or _estimators is not None:
+            self._maybe_reparameterise(force=True)
+        g = route.grade
+        grade = [0.0] * route.n_points if g is None else [float(x) for x in g]
+        self._cos = [1.0 / math.sqrt(1.0 + x * x) for x in grade]
+        self._sin = [x * c for x, c in zip(grade, self._cos)]
+        s = settings
+        self._th = (s.min_speed_mps, s.min_power_w, s.max_power_w, s.max_abs_accel_mps2,
+                    int(s.window_samples), s.max_dt_s, s.phase_accel_mps2, s.phase_speed_mps)
+        self._prev_t = self._prev_v = None
+        self._was_standstill = True
+        self._reset_window()
+
+    # ------------------------------------------------------------------ inputs
+    @property
+    def last(self) -> Optional[ECPEstimate]:
+        return self.ecp.last
+
+    @property
+    def params(self) -> BusParams:
+        """The parameters the predictor uses now."""
+        return self.ecp.params
+
+    @property
+    def energy_consumed_j(self) -> float:
+        return self.ecp.energy_consumed_j
+
+    def learned(self) -> LearnedParams:
+        """The current estimates (applied or not)."""
+        return self.est.learned(self.settings)
+
+    def update(self, time_s: float, lon_deg: float, lat_deg: float, speed_mps: float,
+               voltage_v: float, current_a: float, mass_ecas_kg: float, standstill: bool,
+               kneeling: bool = False, pedal_pressed: bool = False) -> ECPEstimate:
+        """As :meth:`ecp.online.OnlineECP.update`, learning from the sample."""
+        # the mass scale applies to the ECAS weight the core registers (and holds)
+        est = self.ecp.update(time_s, lon_deg, lat_deg, speed_mps, voltage_v, current_a,
+                              mass_ecas_kg * self.applied.mass_scale, standstill, kneeling,
+                              pedal_pressed)
+        self._learn(est, time_s, speed_mps, voltage_v * current_a, standstill)
+        return est
+
+    def update_xy(self, time_s: float, x_m: float, y_m: float, speed_mps: float,
+                  voltage_v: float, current_a: float, mass_ecas_kg: float, standstill: bool,
+                  kneeling: bool = False, pedal_pressed: bool = False) -> ECPEstimate:
+        """As :meth:`ecp.online.OnlineECP.update_xy`, learning from the sample."""
+        est = self.ecp.update_xy(time_s, x_m, y_m, speed_mps, voltage_v, current_a,
+                                 mass_ecas_kg * self.applied.mass_scale, standstill, kneeling,
+                                 pedal_pressed)
+        self._learn(est, time_s, speed_mps, voltage_v * current_a, standstill)
+        return est
+
+    def next_trip(self, route: Route) -> "AdaptiveECP":
+        """A predictor for the bus's next trip on ``route`` that keeps what was learned
+        (a copy: this object may still be read). The new trip starts with the learned values
+        applied."""
+        return AdaptiveECP(route, self.base_params, settings=self.settings,
+                           _estimators=copy.deepcopy(self.est), **self._tracker_options)
+
+    # ------------------------------------------------------------------ learning
+    def _reset_window(self) -> None:
+        self._w_phase = 0
+        self._w_n = 0
+        self._w_t = 0.0
+        self._w_y = 0.0
+        self._w_p = 0.0
+        self._w_peak = 0.0
+        self._w_sin = 0.0
+        self._w_cos = 0.0
+        self._w_v2 = 0.0
+        self._w_v0 = 0.0
+        self._w_v1 = 0.0
+
+    def _loss(self, v: float, f: float) -> float:
+        k = self._loss_kernel
+        if k is not None:
+            return _kernels.loss_map(k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], v, f)
+        return float(self._base_loss(v, f))
+
+    def _learn(self, est: ECPEstimate, t: float, v: float, power: float, standstill: bool) -> None:
+        # Per-update path: plain floats, thresholds and per-point grade terms precomputed.
+        prev_t, prev_v = self._prev_t, self._prev_v
+        if est.flag_bits & _UNTRUSTED or not (math.isfinite(v) and math.isfinite(power)
+                                              and math.isfinite(t)):
+            # an unusable sample breaks the finite difference and the window
+            self._prev_t = self._prev_v = None
+            self._reset_window()
+            return
+        self._prev_t, self._prev_v = t, v
+        e = self.est
+        if standstill:
+            e.standstill_power.add(power)
+            if not self._was_standstill:
+                self._was_standstill = True
+                self._reset_window()
+                self._maybe_reparameterise()
+            return
+        self._was_standstill = False
+        if prev_t is None:
+            return
+        v_min, p_min, p_max, a_max, n_win, dt_max, a_phase, v_phase = self._th
+        dt = t - prev_t
+        if not 0.0 < dt <= dt_max:
+            self._reset_window()
+            return
+        # The plant's power over a step is that of its mean speed and mean acceleration.
+        vm = 0.5 * (v + prev_v)
+        a = (v - prev_v) / dt
+        # Driver limits: distance-weighted median of the acceleration in launch / braking
+        # phases. A driver spends most of a launch or a stop near a plateau; the mean would
+        # be dragged down by the samples that straddle the start or end of a phase (they
+        # average the plateau with cruising), the median stays at the plateau. Weighting by
+        # distance: eq. (5)/(7) apply a_acc / a_dec per metre, not per second.
+        if vm > v_phase:
+            if a > a_phase:
+                e.accel.add(a, vm * dt)
+            elif a < -a_phase:
+                e.decel.add(a, vm * dt)
+        p_net = power - e.standstill_power.value
+        # Trustworthy samples only: at low speed F = P / v amplifies the power noise and the
+        # loss-map error without bound and a from differenced speed noise dominates; small
+        # powers are mostly loss-map error; very large ones (near the motor's peak) may be
+        # derated and lie at the edge of the map; |a| large means jerky manoeuvres whose
+        # ECAS/drive-line transients the model does not describe. Regeneration may be
+        # clipped by the unknown regen limit, so braking samples never enter the RLS; they
+        # feed the regen-limit estimator instead.
+        if vm > v_min and -a_max < a < a_max and p_min < p_net < p_max:
+            phase = 1
+        elif vm > v_min and p_net < -p_min:
+            phase = -1
+        else:
+            phase = 0
+        if phase != self._w_phase:
+            self._reset_window()
+            if phase == 0:
+                return
+            self._w_phase = phase
+            self._w_v0 = prev_v
+        i = est.point_index
+        if phase == 1:
+            # invert P = F v + loss(v, F): two fixed-point steps (dloss/dF / v << 1)
+            k = self._loss_kernel
+            if k is not None:
+                f = _invert_force(*k, p_net, vm)
+            else:
+                f = p_net / vm
+                f = (p_net - self._loss(vm, f)) / vm
+                f = (p_net - self._loss(vm, f)) / vm
+            self._w_y += f * dt
+        elif -p_net > self._w_peak:
+            self._w_peak = -p_net
+        self._w_p += p_net * dt
+        self._w_v2 += vm * vm * dt
+        self._w_sin += self._sin[i] * dt
+        self._w_cos += self._cos[i] * dt
+        self._w_t += dt
+        self._w_n += 1
+        self._w_v1 = v
+        if self._w_n >= n_win:
+            self._close_window(est.mass_kg / self.applied.mass_scale)
+
+    def _close_window(self, mass_ecas: float) -> None:
+        T = self._w_t
+        a = (self._w_v1 - self._w_v0) / T      # mean acceleration, exact (telescoping)
+        v2 = self._w_v2 / T
+        sin, cos = self._w_sin / T, self._w_cos / T
+        p = self.base_params
+        w = mass_ecas * GRAVITY_MPS2
+        if self._w_phase == 1:
+            y = (self._w_y / T - p.aero_coef_kg_per_m * v2) / w
+            self.est.rls.update(y, p.effective_mass_factor * a / GRAVITY_MPS2 + sin, cos)
+        else:
+            rls = self.est.rls
+            k, kc = rls.mass_scale, rls.mass_scale * rls.rolling_coef
+            f = w * (k * (p.effective_mass_factor * a / GRAVITY_MPS2 + sin) + kc * cos) \
+                + p.aero_coef_kg_per_m * v2
+            vm = math.sqrt(v2)
+            self.est.regen.add_window(self._w_p / T, self._w_peak, f * vm + self._loss(vm, f))
+        self._reset_window()
+
+    # ------------------------------------------------------------------ re-parameterising
+    def _maybe_reparameterise(self, force: bool = False) -> bool:
+        s = self.settings
+        e = self.est
+        new = self.learned()
+        old = self.applied
+        cr, km = old.rolling_coef, old.mass_scale
+        if e.rls.n_updates >= s.min_rls_updates or force:
+            if abs(new.rolling_coef - cr) > s.tol_rolling_coef:
+                cr = new.rolling_coef
+            if abs(new.mass_scale - km) > s.tol_mass_scale:
+                km = new.mass_scale
+        acc, dec = old.accel_limit_mps2, old.decel_limit_mps2
+        if e.accel.evidence >= s.min_phase_distance_m or force:
+            if abs(new.accel_limit_mps2 - acc) > s.tol_accel_mps2:
+                acc = new.accel_limit_mps2
+        if e.decel.evidence >= s.min_phase_distance_m or force:
+            if abs(new.decel_limit_mps2 - dec) > s.tol_accel_mps2:
+                dec = new.decel_limit_mps2
+        regen = old.regen_limit_w
+        if new.regen_limit_w is not None and self._loss_kernel is not None and \
+                (e.regen.saturated_windows >= s.min_saturated_windows or force):
+            if regen is None or abs(new.regen_limit_w - regen) > s.tol_regen_w:
+                regen = new.regen_limit_w
+        target = LearnedParams(cr, km, acc, dec, regen, new.rolling_coef_var, new.mass_scale_var)
+        if (cr, km, acc, dec, regen) == (old.rolling_coef, old.mass_scale, old.accel_limit_mps2,
+                                         old.decel_limit_mps2, old.regen_limit_w):
+            return False
+        loss = self.base_params.loss
+        if regen is not None:
+            loss = self._regen_maps.get(regen)
+            if loss is None:
+                loss = self.base_params.loss.with_regen_limit(regen)
+                self._regen_maps = {regen: loss}
+        params = dataclasses.replace(self.base_params, rolling_coef=cr, accel_limit_mps2=acc,
+                                     decel_limit_mps2=dec, loss=loss)
+        self.ecp = self.ecp.with_params(params, mass_factor=km / old.mass_scale)
+        self.applied = target
+        self.reparameterisations += 1
+        return True
