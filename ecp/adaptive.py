@@ -163,13 +163,16 @@ class ParameterRLS:
         k1, k2 = g1 / den, g2 / den
         t1 = self._t1 + k1 * e
         t2 = self._t2 + k2 * e
+        if not (math.isfinite(t1) and math.isfinite(t2) and math.isfinite(k1 * g1 + k2 * g2)):
+            return False  # overflow on absurd input: keep the state
         # clamp to the physical ranges: k_m first, then c_r = t2 / t1 within its range
         t1 = min(max(t1, self._km_lo), self._km_hi)
         t2 = min(max(t2, t1 * self._cr_lo), t1 * self._cr_hi)
         self._t1, self._t2 = t1, t2
-        self._p11 = p11 - k1 * g1
-        self._p12 = p12 - k1 * g2
-        self._p22 = p22 - k2 * g2
+        # rounding can break positive definiteness for extreme regressors: restore it
+        p11, p12, p22 = max(p11 - k1 * g1, 1e-18), p12 - k1 * g2, max(p22 - k2 * g2, 1e-18)
+        bound = math.sqrt(p11 * p22)
+        self._p11, self._p12, self._p22 = p11, min(max(p12, -bound), bound), p22
         self.n_updates += 1
         return True
 
@@ -243,6 +246,7 @@ class ForgettingHistogram:
         self._width = (float(high) - float(low)) / self._n
         self._inv = 1.0 / self._width
         self._w = [0.0] * self._n
+        self._x = [0.0] * self._n  # weighted sums of the samples per bin
         self._total = 0.0
         self._grow = 1.0
         self._inv_lam = 1.0 / float(forgetting)
@@ -255,11 +259,13 @@ class ForgettingHistogram:
         k = 0 if k < 0 else (self._n - 1 if k >= self._n else k)
         w = weight * self._grow
         self._w[k] += w
+        self._x[k] += w * x
         self._total += w
         self._grow *= self._inv_lam
         if self._grow > 1e100:
             f = 1.0 / self._grow
             self._w = [b * f for b in self._w]
+            self._x = [b * f for b in self._x]
             self._total *= f
             self._grow = 1.0
 
@@ -271,14 +277,16 @@ class ForgettingHistogram:
         self.evidence += weight
 
     def quantile(self, q: float) -> float:
-        """The q-quantile (0..1), linear within the bin; the grid's middle when empty."""
+        """The q-quantile (0..1) to the bin: the weighted mean of the samples in the bin
+        that holds it (exact for a point mass, such as a driver's plateau); the grid's
+        middle when empty."""
         if not self._total > 0.0:
             return self._lo + 0.5 * self._n * self._width
         target = min(max(q, 0.0), 1.0) * self._total
         acc = 0.0
         for k, b in enumerate(self._w):
             if acc + b >= target and b > 0.0:
-                return self._lo + (k + (target - acc) / b) * self._width
+                return self._x[k] / b
             acc += b
         return self._lo + self._n * self._width
 
