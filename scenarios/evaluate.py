@@ -2,7 +2,7 @@
 
     python -m scenarios.evaluate [--network adlershof] [--lines X1,X2,X3]
         [--levels none,light,medium,heavy] [--seeds 3] [--start 07:00] [--window-min 30]
-        [--headway-min 10] [--workers N] [--out DIR]
+        [--headway-min 10] [--history-seeds 4] [--ambient-c 0] [--workers N] [--out DIR]
 
 Every run starts the lines' round trips every ``headway`` for ``window`` minutes in the
 morning peak, one fresh bus per trip, in the named background traffic, and records every
@@ -33,7 +33,8 @@ import pandas as pd
 
 from ecp.errors import InputError
 from ecp.metrics import wape_at_points_percent
-from scenarios.modes import MODES, TRACE_COLUMNS, learn, predictions
+from scenarios.modes import (ADAPTIVE_COLUMNS, INTERVAL_MODES, MODES, TRACE_COLUMNS, TripSeries,
+                             battery_j, fit, series)
 
 PAPER_WAPE_PERCENT = 3.1
 LEVELS = ("none", "light", "medium", "heavy")
@@ -50,6 +51,7 @@ class RunSpec:
     headway_s: float
     out: Path
     history: bool = False  #: a run of "recent trips" the modes learn from, not evaluated
+    ambient_temperature_c: float = 0.0
 
     @property
     def name(self) -> str:
@@ -78,7 +80,8 @@ def run_one(spec: RunSpec) -> dict:
     departures.sort()
     setup = EngineSetup(built, len(departures), spec.seed, spec.level, spec.start_s - 600.0,
                         spec.start_s + spec.window_s + 3600.0,
-                        spec.out / "work" / spec.name, trace_every_s=1.0)
+                        spec.out / "work" / spec.name, trace_every_s=1.0,
+                        ambient_temperature_c=spec.ambient_temperature_c, shadow_adaptive=True)
     routes = {}
     with Engine(setup) as eng:
         for line in spec.lines:
@@ -115,77 +118,122 @@ def baseline_wape(samples: dict, points: np.ndarray, rate_kwh_per_km: float) -> 
     return wape_at_points_percent(points, d, pred, float(e_con[-1]))
 
 
+def interval_prefix(mode: str, basis: str) -> str:
+    """Column prefix of a mode's interval columns: "" for the calibrated mode on traction."""
+    return ("" if basis == "traction" else "battery_") + ("" if mode == "calibrated" else f"{mode}_")
+
+
 def summarize(trips: pd.DataFrame) -> pd.DataFrame:
-    """WAPE table: mean and p95 per level for the ECP's modes and the baseline, in level order."""
+    """WAPE table: per level, mean and p95 WAPE of every mode on the traction and the battery
+    basis, the baseline's, and the calibrated P90's coverage; in level order."""
     ok = trips[trips["finished"] & trips["wape_percent"].notna()]
     rows = []
     for level in [lv for lv in LEVELS if lv in set(ok["traffic"])]:
         g = ok[ok["traffic"] == level]
         row = dict(traffic=level, trips=len(g), seeds=g["seed"].nunique())
-        for mode in MODES:
-            col = "wape_percent" if mode == "paper" else f"wape_{mode}_percent"
-            if col in g and g[col].notna().any():
-                row[f"wape_{mode}_mean_percent"] = g[col].mean()
-                row[f"wape_{mode}_p95_percent"] = g[col].quantile(0.95)
+        for basis in ("", "battery_"):
+            for mode in MODES:
+                col = "wape_percent" if (mode, basis) == ("paper", "") else f"wape_{basis}{mode}_percent"
+                if col in g and g[col].notna().any():
+                    row[f"wape_{basis}{mode}_mean_percent"] = g[col].mean()
+                    row[f"wape_{basis}{mode}_p95_percent"] = g[col].quantile(0.95)
         row.update(pe_start_mean_percent=g["pe_start_percent"].mean(),
                    baseline_wape_mean_percent=g["baseline_wape_percent"].mean(),
                    baseline_wape_p95_percent=g["baseline_wape_percent"].quantile(0.95),
                    energy_per_km_mean_kwh=g["energy_per_km_kwh"].mean(),
                    duration_mean_s=g["duration_s"].mean(),
                    paper_wape_percent=PAPER_WAPE_PERCENT)
-        if "p90_covers_start" in g and g["p90_covers_start"].notna().any():
-            row.update(pe_start_calibrated_mean_percent=g["pe_start_calibrated_percent"].mean(),
-                       p90_coverage_start=g["p90_covers_start"].mean(),
-                       p10_p90_coverage_start=g["interval_covers_start"].mean(),
-                       p90_coverage_points=g["p90_coverage_points"].mean())
+        if "aux_power_kw" in g:
+            row["aux_power_mean_kw"] = g["aux_power_kw"].mean()
+        for pre in [interval_prefix(m, b) for m in INTERVAL_MODES for b in ("traction", "battery")]:
+            if f"{pre}p90_covers_start" in g and g[f"{pre}p90_covers_start"].notna().any():
+                row.update({f"{pre}p90_coverage_start": g[f"{pre}p90_covers_start"].mean(),
+                            f"{pre}p10_p90_coverage_start": g[f"{pre}interval_covers_start"].mean(),
+                            f"{pre}p90_coverage_points": g[f"{pre}p90_coverage_points"].mean()})
+        if "n_calibration_trips" in g:
+            row["calibration_trips"] = g["n_calibration_trips"].max()
         rows.append(row)
     return pd.DataFrame(rows)
 
 
 def _with_modes(trips: pd.DataFrame, history: pd.DataFrame, specs, out: Path) -> pd.DataFrame:
-    """Each evaluated trip's WAPE in the modes beyond the paper, learned per level from the
-    history runs' trips, and the calibrated P10/P90's coverage."""
+    """Each evaluated trip's WAPE and PE at departure in every mode, on the traction and the
+    battery basis, learned per level from the history runs' trips; and the calibrated
+    P10/P90's coverage."""
     from scenarios.cosim.engine import line_route_cached
 
     if history.empty:
         return trips
     network = specs[0].network
-    cols = {k: np.full(len(trips), np.nan) for k in (
-        "wape_traffic_aware_percent", "wape_calibrated_percent", "pe_start_traffic_aware_percent",
-        "pe_start_calibrated_percent", "p90_start_kwh", "p90_covers_start", "interval_covers_start",
-        "p90_coverage_points")}
+    cols: dict[str, np.ndarray] = {}
+
+    def put(name, i, value):
+        cols.setdefault(name, np.full(len(trips), np.nan))[i] = value
+
     route_of = lambda line: line_route_cached(network, line)  # noqa: E731
     for level in trips["traffic"].unique():
         h = history[(history["traffic"] == level) & history["finished"]]
-        runs = [(pd.read_parquet(out / "runs" / f"{run}.trace.parquet"),
-                 set(h.loc[h["run"] == run, "trip_id"])) for run in h["run"].unique()
-                if (out / "runs" / f"{run}.trace.parquet").exists()]
-        models = learn(route_of, runs)
+        recs = []
+        for run in h["run"].unique():
+            path = out / "runs" / f"{run}.trace.parquet"
+            if path.exists():
+                trace = pd.read_parquet(path)
+                done = set(h.loc[h["run"] == run, "trip_id"])
+                recs += [TripSeries.from_trace(g, group=run)
+                         for tid, g in trace.groupby("trip_id", sort=False) if tid in done]
+        if not recs:
+            continue
+        models = fit(route_of, recs)
         for run in trips.loc[trips["traffic"] == level, "run"].unique():
             path = out / "runs" / f"{run}.trace.parquet"
             if not path.exists():
                 continue
             trace = pd.read_parquet(path)
+            by_trip = dict(tuple(trace.groupby("trip_id", sort=False)))
             for i in np.flatnonzero(((trips["run"] == run) & trips["finished"]).to_numpy()):
                 row = trips.iloc[i]
-                g = trace[trace["trip_id"] == row["trip_id"]]
-                if g.empty or row["line_id"] not in models:
+                g = by_trip.get(row["trip_id"])
+                if g is None or len(g) < 2:
                     continue
-                route = route_of(row["line_id"])
+                rec = TripSeries.from_trace(g, group=run)
+                model = models.lines.get(rec.line_id)
+                route = route_of(rec.line_id)
                 pts = route.distance_m - route.distance_m[0]
-                pred = predictions(g, models[row["line_id"]], route.length_m)
-                final = float(g["energy_consumed_j"].iloc[-1])
                 d = g["distance_true_m"].to_numpy()
-                for mode in ("traffic_aware", "calibrated"):
-                    cols[f"wape_{mode}_percent"][i] = wape_at_points_percent(pts, d, pred[mode], final)
-                    cols[f"pe_start_{mode}_percent"][i] = 100 * abs(pred[mode][0] - final) / final
-                if np.isnan(pred["p90"][0]):
-                    continue
-                cols["p90_start_kwh"][i] = pred["p90"][0] / 3.6e6
-                cols["p90_covers_start"][i] = float(final <= pred["p90"][0])
-                cols["interval_covers_start"][i] = float(pred["p10"][0] <= final <= pred["p90"][0])
-                k = np.minimum(np.searchsorted(np.maximum.accumulate(d), pts[pts <= d[-1]]), d.size - 1)
-                cols["p90_coverage_points"][i] = float(np.mean(final <= pred["p90"][k]))
+                finals = {"traction": rec.final_traction_j, "battery": rec.final_battery_j}
+                put("aux_power_kw", i, rec.aux_power_w / 1e3)
+                for mode in MODES:
+                    if mode == "adaptive" and rec.energy_trip_adaptive_j is None:
+                        continue
+                    if mode != "paper" and model is None:
+                        continue
+                    e, t = series(rec, mode, model)
+                    for basis, pred in (("traction", e),
+                                        ("battery", battery_j(rec.elapsed_s, rec.aux_power_w, e, t))):
+                        tag = mode if basis == "traction" else f"battery_{mode}"
+                        final = finals[basis]
+                        if basis == "battery" or mode != "paper":  # paper traction: the run's own
+                            put(f"wape_{tag}_percent", i, wape_at_points_percent(pts, d, pred, final))
+                            put(f"pe_start_{tag}_percent", i, 100 * abs(pred[0] - final) / final)
+                        if mode in INTERVAL_MODES:
+                            progress = np.clip(rec.distance_m / route.length_m, 0.0, 1.0)
+                            iv = models.interval(mode, basis, pred, progress)
+                            if iv is None:
+                                continue
+                            lo, hi = iv
+                            pre = interval_prefix(mode, basis)
+                            put(f"{pre}p90_start_kwh", i, hi[0] / 3.6e6)
+                            put(f"{pre}p90_covers_start", i, float(final <= hi[0]))
+                            put(f"{pre}interval_covers_start", i, float(lo[0] <= final <= hi[0]))
+                            k = np.minimum(np.searchsorted(np.maximum.accumulate(d), pts[pts <= d[-1]]),
+                                           d.size - 1)
+                            put(f"{pre}p90_coverage_points", i, float(np.mean(final <= hi[k])))
+        for mode in INTERVAL_MODES:
+            for basis in ("traction", "battery"):
+                cols.setdefault(f"{interval_prefix(mode, basis)}p90_covers_start",
+                                np.full(len(trips), np.nan))
+        cols.setdefault("n_calibration_trips", np.full(len(trips), np.nan))[
+            (trips["traffic"] == level).to_numpy()] = models.n_calibration
     return trips.assign(**cols)
 
 
@@ -197,23 +245,28 @@ def _plots(out: Path, table: pd.DataFrame, examples: dict) -> None:
     import ecp
     from ecp.plots import plot_energy, plot_velocity
 
-    fig, ax = plt.subplots(figsize=(7.5, 3.8))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
     x = np.arange(len(table))
-    series = [(f"wape_{m}_mean_percent", f"wape_{m}_p95_percent", f"ECP {m}") for m in MODES
-              if f"wape_{m}_mean_percent" in table] + [
-        ("baseline_wape_mean_percent", "baseline_wape_p95_percent", "constant kWh/km (oracle)")]
-    width = 0.8 / len(series)
-    for k, (mean, p95, label) in enumerate(series):
-        pos = x - 0.4 + width * (k + 0.5)
-        bars = ax.bar(pos, table[mean], width, label=f"{label}, mean")
-        ax.plot(pos, table[p95], "v", color=bars.patches[0].get_facecolor(), ms=5)
-    ax.plot([], [], "v", color="0.3", label="p95")
-    ax.axhline(PAPER_WAPE_PERCENT, color="k", ls="--", lw=1, label="paper: 3.1 % (6 rural trips)")
-    ax.set_xticks(x, table["traffic"])
-    ax.set_ylabel("WAPE [%]")
-    ax.set_xlabel("background traffic")
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3, axis="y")
+    for ax, basis, title in ((axes[0], "", "traction energy (the paper's E_trip)"),
+                             (axes[1], "battery_", "battery energy (traction + auxiliaries)")):
+        series = [(f"wape_{basis}{m}_mean_percent", f"wape_{basis}{m}_p95_percent", f"ECP {m}")
+                  for m in MODES if f"wape_{basis}{m}_mean_percent" in table]
+        if not basis:
+            series.append(("baseline_wape_mean_percent", "baseline_wape_p95_percent",
+                           "constant kWh/km (oracle)"))
+        width = 0.8 / max(len(series), 1)
+        for k, (mean, p95, label) in enumerate(series):
+            pos = x - 0.4 + width * (k + 0.5)
+            bars = ax.bar(pos, table[mean], width, label=f"{label}, mean")
+            ax.plot(pos, table[p95], "v", color=bars.patches[0].get_facecolor(), ms=5)
+        ax.plot([], [], "v", color="0.3", label="p95")
+        ax.axhline(PAPER_WAPE_PERCENT, color="k", ls="--", lw=1, label="paper: 3.1 % (6 rural trips)")
+        ax.set_xticks(x, table["traffic"])
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("background traffic")
+        ax.legend(fontsize=6)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].set_ylabel("WAPE [%]")
     fig.tight_layout()
     fig.savefig(out / "wape_by_level.png", dpi=120)
     plt.close(fig)
@@ -237,12 +290,14 @@ def main(argv=None) -> int:
     ap.add_argument("--lines", default="X1,X2,X3")
     ap.add_argument("--levels", default=",".join(LEVELS))
     ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--history-seeds", type=int, default=2,
+    ap.add_argument("--history-seeds", type=int, default=4,
                     help="runs per level (seeds 101, 102, ...) whose trips the modes beyond the "
                          "paper learn from; 0 evaluates the paper mode only")
     ap.add_argument("--start", default="07:00")
     ap.add_argument("--window-min", type=float, default=30.0)
     ap.add_argument("--headway-min", type=float, default=10.0)
+    ap.add_argument("--ambient-c", type=float, default=0.0,
+                    help="ambient temperature [C]: sets the buses' HVAC power (default 0: winter)")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", type=Path, default=Path("out/evaluate"))
     args = ap.parse_args(argv)
@@ -264,11 +319,14 @@ def main(argv=None) -> int:
             raise InputError(f"--lines: line {bad[0]!r} not in network {args.network!r} "
                              f"(known: {', '.join(sorted(known))})")
         start = _hhmm(args.start)
+        if not -50.0 <= args.ambient_c <= 60.0:
+            raise InputError(f"--ambient-c: must be in [-50, 60], got {args.ambient_c:g}")
+        common = dict(ambient_temperature_c=args.ambient_c)
         specs = [RunSpec(args.network, lines, lv, s, start, args.window_min * 60,
-                         args.headway_min * 60, args.out)
+                         args.headway_min * 60, args.out, **common)
                  for lv in levels for s in range(1, args.seeds + 1)]
         specs += [RunSpec(args.network, lines, lv, 100 + s, start, args.window_min * 60,
-                          args.headway_min * 60, args.out, history=True)
+                          args.headway_min * 60, args.out, history=True, **common)
                   for lv in levels for s in range(1, args.history_seeds + 1)]
         return _run(specs, args)
     except InputError as exc:
@@ -298,7 +356,8 @@ def _run(specs, args) -> int:
             trips["run"] = spec.name
             trips["history_run"] = spec.history
             if not r["trace"].empty:
-                _save_atomic(r["trace"][list(TRACE_COLUMNS)], out / "runs" / f"{spec.name}.trace.parquet")
+                keep = list(TRACE_COLUMNS) + [c for c in ADAPTIVE_COLUMNS if c in r["trace"]]
+                _save_atomic(r["trace"][keep], out / "runs" / f"{spec.name}.trace.parquet")
             _save_atomic(trips, out / "runs" / f"{spec.name}.parquet")
             np.savez_compressed(out / "runs" / f"{spec.name}.samples.npz", **{
                 f"{tid}|{k}": v for tid, smp in r["samples"].items() for k, v in smp.items()})

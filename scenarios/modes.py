@@ -1,86 +1,335 @@
-"""Prediction modes beyond the paper, learned from the lines' recent trips and applied to the
-paper-mode predictions a co-simulation recorded (see :mod:`ecp.history`).
+"""Prediction modes beyond the paper, learned from the lines' recent trips: the pure models of
+:mod:`ecp.history`, :mod:`ecp.dwell` and :mod:`ecp.adaptive` applied to what an operator
+records of a trip (a :class:`TripSeries`).
 
-* ``paper``: the seed paper's on-line ECP, as recorded.
-* ``traffic_aware``: plus the expected extra energy of the unexpected stops (signals, queues)
-  that the line's recent trips made at the places still ahead.
-* ``calibrated``: ``traffic_aware`` with the remaining energy scaled by the line's learned
-  :class:`ecp.history.RemainingScale`, and a P10/P90 interval from
-  :class:`ecp.history.ErrorQuantiles` calibrated on the same recent trips of all lines.
+* ``paper``: the seed paper's on-line ECP.
+* ``traffic_aware``: plus the expected extra energy and time of the unexpected stops (signals,
+  queues) that the line's recent trips made at the places still ahead.
+* ``adaptive``: the ECP with rolling resistance, mass, driver limits and regeneration limit
+  estimated on-line from the bus's own U I (:class:`ecp.adaptive.AdaptiveECP`, run in the
+  co-simulation beside the paper's).
+* ``dwell_aux``: the paper's traction energy corrected for the passenger load expected at the
+  stops ahead, and a remaining time that includes the expected dwell at those stops, so that
+  the auxiliaries' (HVAC) energy over the rest of the trip is predicted.
+* ``calibrated``: ``traffic_aware`` and ``dwell_aux`` together, the remaining energy scaled by
+  the line's learned :class:`ecp.history.RemainingScale`, and a P10/P90 interval from
+  :class:`ecp.history.ErrorQuantiles` calibrated out of sample (cross-fitted by run offline,
+  prequentially on-line).
 
-"Recent trips" are trips an operator has before the day: in the evaluation, runs with other
-seeds at the same time of day and traffic level. Nothing is learned from the trips evaluated.
+Energies come on two bases. *Traction* is what the paper predicts (the traction inverter's
+U I). *Battery* adds the auxiliaries, measured by the BMS as battery minus traction power,
+over the elapsed and the predicted remaining time: that is what a dispatcher plans with.
+
+"Recent trips" are trips an operator has before the prediction: in the evaluation, runs with
+other seeds at the same time of day and traffic level; in a service day, the day's completed
+trips. Nothing is learned from the trip predicted.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 import pandas as pd
 
+from ecp.dwell import StopHistory, mass_corrected_remaining_j, mass_sensitivity_j_per_kg
 from ecp.errors import InputError
 from ecp.history import ErrorQuantiles, LineHistory, RemainingScale, traffic_aware_series
+from ecp.online import OnlineECP
+from ecp.route import Route
 
-MODES = ("paper", "traffic_aware", "calibrated")
-#: Columns of the recorded trace the modes need.
+MODES = ("paper", "traffic_aware", "adaptive", "dwell_aux", "calibrated")
+#: Fewest past trips (all lines) for an interval: below it there is none, not a guessed one.
+MIN_INTERVAL_TRIPS = 3
+#: Columns of a recorded trace the modes need (``*_adaptive`` ones only for that mode).
 TRACE_COLUMNS = ("trip_id", "line_id", "time_s", "speed_mps", "distance_true_m", "distance_ecp_m",
-                 "mass_ecp_kg", "energy_consumed_j", "energy_trip_j")
+                 "mass_ecp_kg", "energy_consumed_j", "energy_trip_j", "time_remaining_s",
+                 "hv_power_true_w", "traction_power_true_w")
+ADAPTIVE_COLUMNS = ("energy_trip_adaptive_j", "time_remaining_adaptive_s")
+
+
+@dataclass(frozen=True)
+class TripSeries:
+    """What the operator recorded of one completed trip, one value per sample (SI units).
+
+    ``distance_m`` is the ECP's matched distance from the route's start; ``aux_power_w`` the
+    BMS-measured auxiliary power (battery minus traction power, mean over the trip).
+    """
+
+    line_id: str
+    time_s: np.ndarray
+    distance_m: np.ndarray
+    speed_mps: np.ndarray
+    mass_kg: np.ndarray
+    energy_consumed_j: np.ndarray
+    energy_trip_j: np.ndarray
+    time_remaining_s: np.ndarray
+    aux_power_w: float
+    energy_trip_adaptive_j: Optional[np.ndarray] = None
+    time_remaining_adaptive_s: Optional[np.ndarray] = None
+    group: str = ""  #: the run (day) the trip belongs to: the unit of cross-fitting
+
+    def __post_init__(self) -> None:
+        n = np.shape(self.time_s)
+        for name in ("distance_m", "speed_mps", "mass_kg", "energy_consumed_j", "energy_trip_j",
+                     "time_remaining_s"):
+            if np.shape(getattr(self, name)) != n:
+                raise InputError(f"TripSeries.{name}: {np.shape(getattr(self, name))} samples, "
+                                 f"time_s has {n}")
+        if len(n) != 1 or n[0] < 2:
+            raise InputError(f"TripSeries of line {self.line_id!r}: needs at least 2 samples")
+        if not (np.isfinite(self.aux_power_w) and self.aux_power_w >= 0):
+            raise InputError(f"TripSeries.aux_power_w: must be finite and >= 0, got {self.aux_power_w!r}")
+
+    @property
+    def elapsed_s(self) -> np.ndarray:
+        return self.time_s - self.time_s[0]
+
+    @property
+    def final_traction_j(self) -> float:
+        return float(self.energy_consumed_j[-1])
+
+    @property
+    def final_battery_j(self) -> float:
+        return self.final_traction_j + self.aux_power_w * float(self.elapsed_s[-1])
+
+    @classmethod
+    def from_trace(cls, g: pd.DataFrame, group: str = "") -> "TripSeries":
+        """From one trip's rows of a co-simulation trace (see :data:`TRACE_COLUMNS`)."""
+        aux = float(np.mean(g["hv_power_true_w"].to_numpy() - g["traction_power_true_w"].to_numpy()))
+        ada = {k: g[k].to_numpy(float) for k in ADAPTIVE_COLUMNS if k in g}
+        return cls(str(g["line_id"].iloc[0]), g["time_s"].to_numpy(float),
+                   g["distance_ecp_m"].to_numpy(float), g["speed_mps"].to_numpy(float),
+                   g["mass_ecp_kg"].to_numpy(float), g["energy_consumed_j"].to_numpy(float),
+                   g["energy_trip_j"].to_numpy(float), g["time_remaining_s"].to_numpy(float),
+                   max(aux, 0.0), ada.get("energy_trip_adaptive_j"),
+                   ada.get("time_remaining_adaptive_s"), group)
+
+    @classmethod
+    def from_samples(cls, line_id: str, s: dict, aux_power_w: float, group: str = "") -> "TripSeries":
+        """From a :meth:`scenarios.cosim.trips.TripLog.samples` dict."""
+        return cls(line_id, s["time_s"], s["distance_ecp_m"], s["speed_mps"], s["mass_kg"],
+                   s["energy_consumed_j"], s["energy_trip_j"], s["time_remaining_s"],
+                   float(aux_power_w), s.get("energy_trip_adaptive_j"),
+                   s.get("time_remaining_adaptive_s"), group)
 
 
 @dataclass
 class LineModel:
+    """What one line's recent trips taught (and the paper ECP of the line, whose remaining
+    energy at a second mass gives the mass sensitivity)."""
+
+    route: Route
     history: LineHistory
-    scale: RemainingScale
-    quantiles: ErrorQuantiles | None
+    stops: StopHistory
+    scale: Optional[RemainingScale]
+    ecp: OnlineECP
+
+    def mass_corrected(self, distance_m, speed_mps, mass_kg, remaining_j):
+        """The remaining energy at the mass expected over the stops ahead (ecp.dwell)."""
+        d = np.asarray(distance_m, float)
+        m = np.asarray(mass_kg, float)
+        ahead = self.stops.mass_ahead_series(d, m)
+        sens = np.zeros(d.size)
+        d0 = self.route.distance_m - self.route.distance_m[0]
+        idx = np.clip(np.searchsorted(d0, d, side="right") - 1, 0, d0.size - 1)
+        v = np.maximum(np.nan_to_num(np.asarray(speed_mps, float)), 0.0)
+        # the sensitivity only matters where a load change is still expected: a handful of
+        # ECP evaluations per stop leg, not one per sample
+        for k in np.flatnonzero(np.abs(ahead - m) > 1.0):
+            sens[k] = mass_sensitivity_j_per_kg(self.ecp, int(idx[k]), float(v[k]), float(m[k]),
+                                                toward_kg=float(ahead[k]))
+        return mass_corrected_remaining_j(remaining_j, m, ahead, sens)
 
 
-def _trips(trace: pd.DataFrame, finished: set):
-    for tid, g in trace.groupby("trip_id", sort=False):
-        if tid in finished:
-            yield tid, g
+@dataclass
+class Models:
+    """The learned models of all lines, and the intervals by (mode, basis) where there were
+    enough past trips to calibrate them (basis "traction" or "battery")."""
+
+    lines: dict[str, LineModel]
+    quantiles: dict = field(default_factory=dict)
+    n_calibration: int = 0
+
+    def interval(self, mode: str, basis: str, energy_j, progress):
+        """(P10, P90) of a mode's prediction, or None without a calibrated interval."""
+        q = self.quantiles.get((mode, basis))
+        return None if q is None else q.interval(energy_j, progress)
 
 
-def learn(route_of, runs: list[tuple[pd.DataFrame, set]]) -> dict[str, LineModel]:
-    """Per line: stop history, remaining-energy scale and error quantiles from past trips.
+def fit_lines(route_of: Callable[[str], Route], trips: Sequence[TripSeries]) -> dict[str, LineModel]:
+    """Per line: unexpected-stop history, bus-stop dwell and load history, remaining scale."""
+    by_line: dict[str, list[TripSeries]] = {}
+    for rec in trips:
+        by_line.setdefault(rec.line_id, []).append(rec)
+    out = {}
+    for line, recs in by_line.items():
+        route = route_of(line)
+        hist, stops = LineHistory(route), StopHistory(route)
+        for r in recs:
+            hist.add_trip(r.distance_m, r.speed_mps, r.time_s)
+            stops.add_trip(r.distance_m, r.speed_mps, r.time_s, r.mass_kg)
+        model = LineModel(route, hist, stops, None, _paper_ecp(route))
+        unscaled = [series(r, "calibrated", model)[0] for r in recs]
+        try:
+            model.scale = RemainingScale.calibrate([(r.energy_consumed_j, e, r.final_traction_j)
+                                                    for r, e in zip(recs, unscaled)])
+        except InputError:
+            model.scale = None
+        out[line] = model
+    return out
 
-    ``runs`` holds (trace, ids of its trips that drove their whole route); ``route_of(line)``
-    gives a line's route.
+
+_ECPS: dict = {}
+
+
+def _paper_ecp(route: Route) -> OnlineECP:
+    key = id(route)
+    if key not in _ECPS:
+        _ECPS[key] = (route, OnlineECP(route))  # the route is kept so that its id stays unique
+    return _ECPS[key][1]
+
+
+def series(rec: TripSeries, mode: str, model: Optional[LineModel]):
+    """A mode's traction E_trip [J] and remaining time [s] along a trip's samples."""
+    return predict_arrays(mode, model, rec.distance_m, rec.speed_mps, rec.mass_kg,
+                          rec.energy_consumed_j, rec.energy_trip_j, rec.time_remaining_s,
+                          rec.energy_trip_adaptive_j, rec.time_remaining_adaptive_s)
+
+
+def predict_arrays(mode: str, model: Optional[LineModel], distance_m, speed_mps, mass_kg,
+                   consumed_j, paper_trip_j, paper_time_s, adaptive_trip_j=None,
+                   adaptive_time_s=None):
+    """The mode's (traction E_trip [J], remaining time [s]) from the paper ECP's outputs.
+
+    Arrays of equal length (one per sample). ``model`` None (a line without past trips) gives
+    the paper's values for the learned modes: there is nothing to add yet.
     """
-    by_line: dict[str, list] = {}
-    for trace, finished in runs:
-        for _, g in _trips(trace, finished):
-            by_line.setdefault(g["line_id"].iloc[0], []).append(g)
-    models, calibrated = {}, []
-    for line, trips in by_line.items():
-        hist = LineHistory(route_of(line))
-        for g in trips:
-            hist.add_trip(g["distance_ecp_m"], g["speed_mps"], g["time_s"])
-        ta = [traffic_aware_series(hist, g["distance_ecp_m"], g["mass_ecp_kg"], g["energy_trip_j"])[0]
-              for g in trips]
-        finals = [float(g["energy_consumed_j"].iloc[-1]) for g in trips]
-        scale = RemainingScale.calibrate([(g["energy_consumed_j"], e, f)
-                                          for g, e, f in zip(trips, ta, finals)])
-        length = route_of(line).length_m
-        cal = [scale.apply(g["energy_consumed_j"], e) for g, e in zip(trips, ta)]
-        calibrated += [(g["distance_true_m"].to_numpy() / length, c, f)
-                       for g, c, f in zip(trips, cal, finals)]
-        models[line] = (hist, scale)
-    # the relative errors of all lines together: a line alone has too few past trips; with
-    # fewer than three in all there is no interval
-    quant = ErrorQuantiles.calibrate(calibrated) if len(calibrated) >= 3 else None
-    return {line: LineModel(h, k, quant) for line, (h, k) in models.items()}
-
-
-def predictions(g: pd.DataFrame, model: LineModel | None, length_m: float) -> dict:
-    """Every mode's E_trip series for one trip's recorded samples, and the calibrated P10/P90."""
-    paper = g["energy_trip_j"].to_numpy()
+    if mode not in MODES:
+        raise InputError(f"prediction mode {mode!r} unknown (known: {', '.join(MODES)})")
+    e = np.asarray(paper_trip_j, float)
+    t = np.asarray(paper_time_s, float)
+    if mode == "paper":
+        return e, t
+    if mode == "adaptive":
+        if adaptive_trip_j is None or adaptive_time_s is None:
+            raise InputError("prediction mode 'adaptive': the trace has no adaptive ECP columns "
+                             f"({', '.join(ADAPTIVE_COLUMNS)}); run the co-simulation with it")
+        return np.asarray(adaptive_trip_j, float), np.asarray(adaptive_time_s, float)
     if model is None:
-        raise InputError(f"line {g['line_id'].iloc[0]!r}: no recent trips to learn the modes from")
-    ta = traffic_aware_series(model.history, g["distance_ecp_m"], g["mass_ecp_kg"], paper)[0]
-    cal = model.scale.apply(g["energy_consumed_j"], ta)
-    progress = g["distance_true_m"].to_numpy() / length_m
-    if model.quantiles is None:
-        lo = hi = np.full(cal.size, np.nan)
-    else:
-        lo, hi = model.quantiles.interval(cal, progress)
-    return {"paper": paper, "traffic_aware": ta, "calibrated": cal, "p10": lo, "p90": hi}
+        return e, t
+    d = np.asarray(distance_m, float)
+    c = np.asarray(consumed_j, float)
+    if mode in ("dwell_aux", "calibrated"):
+        e = c + model.mass_corrected(d, speed_mps, mass_kg, e - c)
+        t = t + model.stops.remaining_dwell_series(d)
+    if mode in ("traffic_aware", "calibrated"):
+        e, t = traffic_aware_series(model.history, d, mass_kg, e, t)
+    if mode == "calibrated" and model.scale is not None:
+        e = model.scale.apply(c, e)
+    return e, t
+
+
+def battery_j(rec_elapsed_s, aux_power_w, traction_trip_j, time_remaining_s):
+    r"""Battery-basis trip energy [J]: :math:`E_{trip} + P_{aux} (t_{elapsed} + t_{remaining})`."""
+    return (np.asarray(traction_trip_j, float)
+            + aux_power_w * (np.asarray(rec_elapsed_s, float) + np.asarray(time_remaining_s, float)))
+
+
+def _calibration_rows(rec: TripSeries, model: Optional[LineModel], mode: str, length_m: float):
+    e, t = series(rec, mode, model)
+    progress = np.clip(rec.distance_m / length_m, 0.0, 1.0)
+    return ((progress, e, rec.final_traction_j),
+            (progress, battery_j(rec.elapsed_s, rec.aux_power_w, e, t), rec.final_battery_j))
+
+
+#: The modes the evaluation calibrates intervals for: the paper's, and the calibrated mode's.
+INTERVAL_MODES = ("paper", "calibrated")
+
+
+def fit(route_of: Callable[[str], Route], trips: Sequence[TripSeries],
+        interval_modes: Sequence[str] = INTERVAL_MODES) -> Models:
+    """Fit the line models on all ``trips``; calibrate the intervals cross-fitted by group.
+
+    The residual of a trip is taken with models fitted on the other groups' trips only (its
+    own day never teaches the model it is scored with): in-sample residuals are too small and
+    the interval would under-cover new trips.
+    """
+    lines = fit_lines(route_of, trips)
+    groups = sorted({r.group for r in trips})
+    rows: dict[str, list] = {m: [] for m in interval_modes}
+    if len(groups) >= 2:
+        for grp in groups:
+            other = fit_lines(route_of, [r for r in trips if r.group != grp])
+            for r in trips:
+                if r.group == grp and r.line_id in other:
+                    for m in interval_modes:
+                        rows[m].append(_calibration_rows(r, other[r.line_id], m,
+                                                         route_of(r.line_id).length_m))
+    models = Models(lines)
+    for m in interval_modes:
+        _with_quantiles(models, m, rows[m])
+    return models
+
+
+def _with_quantiles(models: Models, mode: str, rows) -> Models:
+    models.n_calibration = len(rows)
+    for k, basis in enumerate(("traction", "battery")):
+        if len(rows) >= MIN_INTERVAL_TRIPS:
+            models.quantiles[(mode, basis)] = ErrorQuantiles.calibrate([r[k] for r in rows])
+        else:
+            models.quantiles.pop((mode, basis), None)
+    return models
+
+
+@dataclass(frozen=True)
+class ModePrediction:
+    """One on-line prediction of a mode for a bus on a trip (battery basis, SI)."""
+
+    energy_trip_j: float
+    energy_trip_p90_j: Optional[float]
+    time_remaining_s: float
+
+
+@dataclass
+class OnlineModes:
+    """A mode's predictions during a service day, learning from the day's completed trips.
+
+    Each completed trip is scored (for the interval) with the models as they were before it
+    (prequential, out of sample), then taught to its line's models. Every mode gets an
+    interval once :data:`MIN_INTERVAL_TRIPS` trips are scored; before that, none.
+    In the ``adaptive`` mode the bus's own ECP is the adaptive one, so its estimates are used
+    as they come.
+    """
+
+    mode: str
+    route_of: Callable[[str], Route]
+    trips: list = field(default_factory=list)
+    models: Models = field(default_factory=lambda: Models({}))
+    _rows: list = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise InputError(f"prediction mode {self.mode!r} unknown (known: {', '.join(MODES)})")
+        self._base = "paper" if self.mode in ("paper", "adaptive") else self.mode
+
+    def trip_done(self, rec: TripSeries) -> None:
+        model = self.models.lines.get(rec.line_id)
+        self._rows.append(_calibration_rows(rec, model, self._base,
+                                            self.route_of(rec.line_id).length_m))
+        _with_quantiles(self.models, self._base, self._rows)
+        if self._base != "paper":
+            self.trips.append(rec)
+            self.models.lines.update(fit_lines(self.route_of, [r for r in self.trips
+                                                               if r.line_id == rec.line_id]))
+
+    def predict(self, line_id: str, est, elapsed_s: float, aux_power_w: float) -> ModePrediction:
+        """From the bus's current ECP estimate (an :class:`ecp.online.ECPEstimate`)."""
+        e, t = predict_arrays(self._base, self.models.lines.get(line_id), [est.distance_m],
+                              [est.speed_mps], [est.mass_kg], [est.energy_consumed_j],
+                              [est.energy_trip_j], [est.time_remaining_s])
+        e_b = battery_j(elapsed_s, aux_power_w, e, t)
+        length = self.route_of(line_id).length_m
+        iv = self.models.interval(self._base, "battery", e_b,
+                                  min(max(est.distance_m / length, 0.0), 1.0))
+        return ModePrediction(float(e_b[0]), None if iv is None else float(iv[1][0]), float(t[0]))

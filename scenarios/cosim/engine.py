@@ -67,8 +67,15 @@ class EngineSetup:
     passengers: PassengerDemand = PassengerDemand()
     fleet: Optional[FleetDistributions] = None
     bus_ids: Optional[tuple[str, ...]] = None  #: names of the buses (default bus_000, ...)
+    #: the buses' own ECP: "paper" (:class:`ecp.OnlineECP`) or "adaptive"
+    #: (:class:`ecp.adaptive.AdaptiveECP`, learning across a bus's trips)
+    ecp_mode: str = "paper"
+    #: also run an adaptive ECP beside each bus's paper ECP, on the same signals, and record it
+    shadow_adaptive: bool = False
 
     def __post_init__(self) -> None:
+        if self.ecp_mode not in ("paper", "adaptive"):
+            raise InputError(f"EngineSetup.ecp_mode: must be 'paper' or 'adaptive', got {self.ecp_mode!r}")
         if self.bus_ids is not None and len(self.bus_ids) != self.n_buses:
             raise InputError(f"EngineSetup.bus_ids: {len(self.bus_ids)} names for {self.n_buses} buses")
         if not (isinstance(self.n_buses, int) and self.n_buses >= 1):
@@ -126,6 +133,7 @@ class Engine:
         OnlineECP(first, setup.ecp_params).update_xy(setup.begin_s, first.x_m[0], first.y_m[0],
                                                       0.0, 600.0, 0.0, 15000.0, True)
         self._trip: list[Optional[TripLog]] = [None] * n
+        self._adaptive: list = [None] * n  # each bus's last adaptive ECP: it learns across trips
         self._bus_of_vehicle: dict[str, int] = {}
         self.charger_power_w = np.zeros(n)
         self._trip_rows: list[dict] = []
@@ -163,11 +171,24 @@ class Engine:
         vid = f"{self.bus_ids[bus]}.{trip_id}"
         self.sumo.add_bus(vid, f"line_{line_id}", depart_pos_m=line.depart_pos_m,
                           arrival_pos_m=line.arrival_pos_m)
-        ecp = OnlineECP(route, self.setup.ecp_params)
-        self._trip[bus] = TripLog(trip_id, line_id, bus, vid, route, ecp, self.time_s)
+        if self.setup.ecp_mode == "adaptive":
+            ecp = self._next_adaptive(bus, route)
+            shadow = None
+        else:
+            ecp = OnlineECP(route, self.setup.ecp_params)
+            shadow = self._next_adaptive(bus, route) if self.setup.shadow_adaptive else None
+        self._trip[bus] = TripLog(trip_id, line_id, bus, vid, route, ecp, self.time_s, shadow=shadow)
         self._bus_of_vehicle[vid] = bus
         self._xy[bus] = (route.x_m[0], route.y_m[0])
         return vid
+
+    def _next_adaptive(self, bus: int, route):
+        from ecp.adaptive import AdaptiveECP
+
+        prev = self._adaptive[bus]
+        ecp = prev.next_trip(route) if prev is not None else AdaptiveECP(route, self.setup.ecp_params)
+        self._adaptive[bus] = ecp
+        return ecp
 
     def abandon_trip(self, bus: int) -> Optional[dict]:
         """Take a bus off its trip (stranded): its SUMO vehicle is removed, the trip closed."""
@@ -224,6 +245,8 @@ class Engine:
                 idx.tolist(), dist_true.tolist(), *cols):
             log = trips[b]
             log.add(t, d, log.ecp.update(t, lon, lat, v, u, i, m, still, kneel, pedal), e_trac, e_bat)
+            if log.shadow is not None:
+                log.add_shadow(log.shadow.update(t, lon, lat, v, u, i, m, still, kneel, pedal))
         if self.setup.trace_every_s > 0 and t >= self._next_trace and len(idx):
             self._record(t, idx, states, dist_true, truth)
             self._next_trace = t + self.setup.trace_every_s
@@ -259,6 +282,11 @@ class Engine:
             ecp_flag_bits=np.array([e.flag_bits for e in ests], dtype=np.int64),
             soc=truth.soc[idx], hv_power_true_w=truth.hv_power_w[idx],
             traction_power_true_w=truth.traction_power_w[idx]))
+        if self.setup.shadow_adaptive:
+            sh = [self._trip[b].shadow.last for b in idx]
+            self._trace[-1].update(
+                energy_trip_adaptive_j=np.array([e.energy_trip_j for e in sh]),
+                time_remaining_adaptive_s=np.array([e.time_remaining_s for e in sh]))
 
     # ------------------------------------------------------------------ results
     def result(self) -> EngineResult:
@@ -266,6 +294,10 @@ class Engine:
                  if self._trace else pd.DataFrame())
         return EngineResult(pd.DataFrame(self._trip_rows), trace, self.plant.stop_log(),
                             self.teleports, self.collisions, dict(self._samples))
+
+    def samples(self, trip_id: str) -> dict:
+        """The per-step series of a finished trip (see :meth:`TripLog.samples`)."""
+        return self._samples[trip_id]
 
     def close(self) -> None:
         self.sumo.close()

@@ -35,10 +35,16 @@ class TripLog:
     energy_trip_j: list = field(default_factory=list)
     energy_consumed_j: list = field(default_factory=list)
     time_remaining_s: list = field(default_factory=list)
+    distance_ecp_m: list = field(default_factory=list)
+    speed_mps: list = field(default_factory=list)
+    mass_kg: list = field(default_factory=list)
     flag_bits: int = 0
     off_route_steps: int = 0
     traction_true_j: float = 0.0
     battery_true_j: float = 0.0
+    shadow: Optional[object] = None  #: an adaptive ECP run beside ``ecp`` on the same signals
+    energy_trip_adaptive_j: list = field(default_factory=list)
+    time_remaining_adaptive_s: list = field(default_factory=list)
 
     def add(self, t: float, distance_true_m: float, est, traction_j: float, battery_j: float) -> None:
         if self.departed_s is None:
@@ -48,11 +54,18 @@ class TripLog:
         self.energy_trip_j.append(est.energy_trip_j)
         self.energy_consumed_j.append(est.energy_consumed_j)
         self.time_remaining_s.append(est.time_remaining_s)
+        self.distance_ecp_m.append(est.distance_m)
+        self.speed_mps.append(est.speed_mps)
+        self.mass_kg.append(est.mass_kg)
         self.flag_bits |= est.flag_bits
         if est.flag_bits & _OFF_ROUTE:
             self.off_route_steps += 1
         self.traction_true_j += traction_j
         self.battery_true_j += battery_j
+
+    def add_shadow(self, est) -> None:
+        self.energy_trip_adaptive_j.append(est.energy_trip_j)
+        self.time_remaining_adaptive_s.append(est.time_remaining_s)
 
     def row(self, arrived_s: float, *, traffic: str, seed: int, bus_id: str) -> dict:
         """Close the trip: its row of the per-trip table."""
@@ -84,7 +97,15 @@ class TripLog:
         )
 
     def samples(self) -> dict:
-        """The trip's prediction series (for Fig. 7-like plots and baselines)."""
+        """The trip's per-step series: the true distance (for plots and WAPE) and what the
+        operator saw (the ECP's matched distance, speed, mass and predictions), from which the
+        prediction modes learn."""
         return dict(time_s=np.asarray(self.time_s), distance_m=np.asarray(self.distance_true_m),
                     energy_trip_j=np.asarray(self.energy_trip_j),
-                    energy_consumed_j=np.asarray(self.energy_consumed_j))
+                    energy_consumed_j=np.asarray(self.energy_consumed_j),
+                    time_remaining_s=np.asarray(self.time_remaining_s),
+                    distance_ecp_m=np.asarray(self.distance_ecp_m),
+                    speed_mps=np.asarray(self.speed_mps), mass_kg=np.asarray(self.mass_kg),
+                    **({} if self.shadow is None else dict(
+                        energy_trip_adaptive_j=np.asarray(self.energy_trip_adaptive_j),
+                        time_remaining_adaptive_s=np.asarray(self.time_remaining_adaptive_s))))

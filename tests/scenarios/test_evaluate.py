@@ -9,25 +9,29 @@ pytestmark = pytest.mark.sumo
 
 def test_evaluate_writes_the_table_and_resumes(tmp_path, capsys):
     argv = ["--levels", "none", "--seeds", "1", "--lines", "X2", "--window-min", "5",
-            "--workers", "1", "--out", str(tmp_path)]
+            "--history-seeds", "3", "--workers", "2", "--out", str(tmp_path)]
     assert main(argv) == 0
     table = pd.read_csv(tmp_path / "wape_by_level.csv")
     assert list(table["traffic"]) == ["none"] and int(table["trips"].iloc[0]) == 1
     row = table.iloc[0]
     assert 0 < row["wape_paper_mean_percent"] < 40 and 0 < row["baseline_wape_mean_percent"] < 40
-    assert 0 < row["wape_calibrated_mean_percent"] < 40
+    for mode in ("traffic_aware", "adaptive", "dwell_aux", "calibrated"):
+        assert 0 < row[f"wape_{mode}_mean_percent"] < 40, mode
+        assert 0 < row[f"wape_battery_{mode}_mean_percent"] < 60, mode
+    assert row["aux_power_mean_kw"] > 5  # 0 C: the heating runs
     assert row["paper_wape_percent"] == 3.1
     for name in ("trips.parquet", "wape_by_level.png", "fig6_none.png", "fig7_none.png",
-                 "runs/none-s1.parquet", "runs/none-h101.parquet", "runs/none-s1.trace.parquet"):
+                 "runs/none-s1.parquet", "runs/none-h103.parquet", "runs/none-s1.trace.parquet"):
         assert (tmp_path / name).stat().st_size > 0
     trips = pd.read_parquet(tmp_path / "trips.parquet")
     assert {"wape_percent", "pe_start_percent", "energy_per_km_kwh", "traffic", "seed",
             "baseline_wape_percent", "line_id", "bus_id", "wape_traffic_aware_percent",
             "wape_calibrated_percent"} <= set(trips.columns)
-    assert len(trips) == 1  # the two history runs (seeds 101, 102) teach, they are not evaluated
+    assert len(trips) == 1  # the history runs (seeds 101-103) teach, they are not evaluated
     assert trips["wape_calibrated_percent"].notna().all()
-    # with two history trips there is no interval (it needs three): NaN, not garbage
-    assert trips["p90_covers_start"].isna().all()
+    # three history trips, each scored by models of the other two runs: an interval at last
+    assert int(trips["n_calibration_trips"].iloc[0]) == 3
+    assert trips["p90_start_kwh"].iloc[0] > 0 and trips["p90_covers_start"].notna().all()
     # a second call finds the run on disk and recomputes the same table without SUMO
     capsys.readouterr()
     assert main(argv) == 0

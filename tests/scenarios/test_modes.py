@@ -1,0 +1,119 @@
+"""Prediction modes on replayed trips of the paper-like route: a signal the ECP does not know
+(the bus stands there on every trip) and dwell the ECP does not predict."""
+import numpy as np
+import pytest
+
+import ecp
+from ecp.errors import InputError
+from ecp.metrics import wape_at_points_percent
+from ecp.replay import replay_trace
+from ecp.synthetic import drive_trace, paper_like_route
+from scenarios.modes import (MIN_INTERVAL_TRIPS, OnlineModes, TripSeries, battery_j, fit,
+                             predict_arrays, series)
+
+ROUTE = paper_like_route()
+SIGNAL_M = 0.5 * ROUTE.length_m  # between the two intermediate stops
+AUX_W = 10e3
+DWELL_S = 30.0
+
+
+def _with_signal(route):
+    d = route.distance_m - route.distance_m[0]
+    stop = route.is_stop.copy()
+    stop[int(np.searchsorted(d, SIGNAL_M))] = True
+    return ecp.Route(route.distance_m, route.speed_limit_mps, route.curvature_per_m, stop,
+                     x_m=route.x_m, y_m=route.y_m, projection=route.projection, name=route.name)
+
+
+DRIVEN = _with_signal(ROUTE)
+
+
+def trip(seed: int, group: str = "") -> tuple[TripSeries, np.ndarray]:
+    """A trip that stands at the signal and dwells DWELL_S at every stop; (series, true distance)."""
+    tr = drive_trace(DRIVEN, dwell_s=DWELL_S, seed=seed, ecas_bias=0.0)  # errors: the signal only
+    est = replay_trace(ROUTE, tr)
+    rec = TripSeries("L", est["time_s"].to_numpy(), est["distance_m"].to_numpy(),
+                     est["speed_mps"].to_numpy(), est["mass_kg"].to_numpy(),
+                     est["energy_consumed_j"].to_numpy(), est["energy_trip_j"].to_numpy(),
+                     est["time_remaining_s"].to_numpy(), AUX_W, group=group)
+    return rec, tr["distance_m"].to_numpy()
+
+
+@pytest.fixture(scope="module")
+def learned():
+    history = [trip(seed, group=f"day{seed}")[0] for seed in range(1, 5)]
+    return fit(lambda line: ROUTE, history), trip(99)
+
+
+def _wape(pred, rec, d_true, final):
+    return wape_at_points_percent(ROUTE.distance_m - ROUTE.distance_m[0], d_true, pred, final)
+
+
+def test_traffic_aware_learns_the_signal_and_beats_the_paper(learned):
+    models, (rec, d) = learned
+    paper = _wape(series(rec, "paper", models.lines["L"])[0], rec, d, rec.final_traction_j)
+    aware = _wape(series(rec, "traffic_aware", models.lines["L"])[0], rec, d, rec.final_traction_j)
+    # measured: paper 0.65 %, traffic_aware 0.22 % (the stop at the signal costs ~0.8 % of the
+    # trip: the synthetic bus regenerates without limit)
+    assert aware < 0.6 * paper
+
+
+def test_dwell_aux_predicts_the_remaining_time_and_the_battery_energy(learned):
+    models, (rec, d) = learned
+    t_paper = series(rec, "paper", models.lines["L"])[1]
+    t_dwell = series(rec, "dwell_aux", models.lines["L"])[1]
+    true_left = rec.time_s[-1] - rec.time_s
+    # at departure two intermediate stops (2 x 30 s) lie ahead that the paper ECP does not know
+    assert t_dwell[0] - t_paper[0] == pytest.approx(2 * DWELL_S, abs=3.0)
+    assert abs(t_dwell[0] - true_left[0]) < abs(t_paper[0] - true_left[0])
+    wapes = {}
+    for mode in ("paper", "dwell_aux", "calibrated"):
+        e, t = series(rec, mode, models.lines["L"])
+        wapes[mode] = _wape(battery_j(rec.elapsed_s, AUX_W, e, t), rec, d, rec.final_battery_j)
+    # measured (battery basis, 10 kW aux): paper 3.5 %, dwell_aux 1.8 %, calibrated 0.17 %
+    assert wapes["dwell_aux"] < 0.7 * wapes["paper"] and wapes["calibrated"] < 0.2 * wapes["paper"]
+
+
+def test_the_interval_is_cross_fitted_and_covers_a_new_trip(learned):
+    models, (rec, _) = learned
+    assert models.n_calibration == 4  # one trip per day, each scored by the other three days
+    e, t = series(rec, "calibrated", models.lines["L"])
+    lo, hi = models.interval("calibrated", "traction", e, np.zeros(1))
+    assert lo[0] <= rec.final_traction_j <= hi[0] * 1.001
+
+
+def test_online_modes_learn_prequentially():
+    online = OnlineModes("calibrated", lambda line: ROUTE)
+    first, _ = trip(1)
+    est = ecp.online.ECPEstimate(0.0, 0, 0.0, 0.0, 0.0, float(first.mass_kg[0]), 0.0,
+                                 float(first.energy_trip_j[0]), float(first.energy_trip_j[0]),
+                                 float(first.time_remaining_s[0]), 0)
+    before = online.predict("L", est, 0.0, AUX_W)
+    assert before.energy_trip_p90_j is None  # nothing learned yet: no interval, paper values
+    assert before.energy_trip_j == pytest.approx(first.energy_trip_j[0] + AUX_W * first.time_remaining_s[0])
+    for seed in range(1, MIN_INTERVAL_TRIPS + 2):
+        online.trip_done(trip(seed)[0])
+    after = online.predict("L", est, 0.0, AUX_W)
+    # the learned signal stop and the dwell ahead raise the prediction; now there is a P90
+    assert after.energy_trip_j > before.energy_trip_j
+    assert after.time_remaining_s > before.time_remaining_s + 2 * DWELL_S - 3.0
+    assert after.energy_trip_p90_j is not None and after.energy_trip_p90_j >= 0.95 * after.energy_trip_j
+    assert online.models.n_calibration == MIN_INTERVAL_TRIPS + 1
+
+
+def test_bad_input_is_named():
+    rec, _ = trip(1)
+    with pytest.raises(InputError, match="prediction mode 'oracle' unknown"):
+        OnlineModes("oracle", lambda line: ROUTE)
+    with pytest.raises(InputError, match="no adaptive ECP columns"):
+        series(rec, "adaptive", None)
+    with pytest.raises(InputError, match="TripSeries.speed_mps"):
+        TripSeries("L", rec.time_s, rec.distance_m, rec.speed_mps[:-1], rec.mass_kg,
+                   rec.energy_consumed_j, rec.energy_trip_j, rec.time_remaining_s, AUX_W)
+    with pytest.raises(InputError, match="aux_power_w"):
+        TripSeries("L", rec.time_s, rec.distance_m, rec.speed_mps, rec.mass_kg,
+                   rec.energy_consumed_j, rec.energy_trip_j, rec.time_remaining_s, float("nan"))
+    # a line without past trips: the learned modes give the paper's values
+    e, t = predict_arrays("calibrated", None, rec.distance_m, rec.speed_mps, rec.mass_kg,
+                          rec.energy_consumed_j, rec.energy_trip_j, rec.time_remaining_s)
+    np.testing.assert_array_equal(e, rec.energy_trip_j)
