@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Optional
 
 from ecp.errors import InputError
+from scenarios.modes import MODES
 from scenarios.plant.fleet import FleetDistributions
 from scenarios.plant.passengers import PassengerDemand
 from scenarios.plant.sensors import SensorParams
@@ -47,7 +48,7 @@ __all__ = ["ChargerConfig", "FleetConfig", "HeadwayConfig", "LineConfig", "Outpu
 
 DEFAULT_PATH = Path(__file__).resolve().parent / "default.toml"
 TRAFFIC_LEVELS = ("none", "light", "medium", "heavy")
-PREDICTION_MODES = ("paper",)  # a validated enum so that further ECP modes can be added
+PREDICTION_MODES = MODES  # scenarios.modes: paper, traffic_aware, adaptive, dwell_aux, calibrated
 PLAN_METHODS = ("auto", "milp", "heuristic")
 MAX_TIME_S = 30 * 3600.0
 J_PER_KWH = 3.6e6
@@ -172,7 +173,8 @@ _POS, _SOC = Rule(lo=0.0, lo_open=True), Rule(lo=0.0, hi=1.0)
 _EXTERNAL_RULES: dict[type, dict[str, Rule]] = {
     DynamicConfig: {"horizon_s": _POS, "replan_interval_s": _POS, "stage_window_s": _POS,
                     "energy_margin": Rule(lo=0.5, hi=3.0), "buffer_soc": _SOC, "max_late_s": Rule(lo=0.0),
-                    "max_delay_s": Rule(lo=0.0), "min_charge_s": Rule(lo=0.0), "ema_alpha": _SOC},
+                    "max_delay_s": Rule(lo=0.0), "min_charge_s": Rule(lo=0.0), "ema_alpha": _SOC,
+                    "plan_on": Rule(choices=("point", "p90"))},
     ReplanWeights: {f.name: Rule(lo=0.0) for f in dataclasses.fields(ReplanWeights)},
 }
 

@@ -3,8 +3,8 @@
 Every ``replan_interval_s`` (and at once after any bus changes state, or a vetoed departure) it:
 
 1. learns, per line, the ratio actual/planned trip energy (EMA over completed trips) and the
-   ratio of the ECP's current on-line predictions E_trip to the planned energy of trips under
-   way; the larger of the two (conservative) scales the planned energy of upcoming trips of that
+   ratio of the ECP's current on-line predictions E_trip (their P90 with ``plan_on = "p90"``)
+   to the planned energy of trips under way; the larger of the two (conservative) scales the planned energy of upcoming trips of that
    line, times ``energy_margin``; durations are scaled the same way from predicted arrivals;
 2. predicts each bus's availability: idle/charging -> now, where it stands, soc*C; on a trip ->
    ECP predicted arrival at the destination with soc*C - (E_trip - energy used so far); deadheading
@@ -45,6 +45,7 @@ class DynamicConfig:
     max_delay_s: float = 1800.0
     min_charge_s: float = 300.0
     ema_alpha: float = 0.3
+    plan_on: str = "point"  #: "p90": plan buses on trips with the upper bound of the prediction
     weights: ReplanWeights = ReplanWeights()
 
 
@@ -109,9 +110,9 @@ class DynamicDispatcher(BaseDispatcher):
         cur_e: dict[str, list[float]] = {}
         cur_d: dict[str, list[float]] = {}
         for o in self.obs.values():
-            if o.state == BusState.ON_TRIP and o.predicted_trip_energy_j is not None:
+            if o.state == BusState.ON_TRIP and self.predicted_energy(o) is not None:
                 k = self.instance.timetable.index[o.trip_id]
-                cur_e.setdefault(self.line[k], []).append(o.predicted_trip_energy_j / max(self.planned_e[k], 1.0))
+                cur_e.setdefault(self.line[k], []).append(self.predicted_energy(o) / max(self.planned_e[k], 1.0))
                 if o.predicted_arrival_s is not None and o.trip_id in self.trip_start:
                     cur_d.setdefault(self.line[k], []).append(
                         (o.predicted_arrival_s - self.trip_start[o.trip_id]) / self.planned_dur[k])
@@ -125,6 +126,12 @@ class DynamicDispatcher(BaseDispatcher):
                 r[line] = max(max(vals), 1.0) if ema is self.ema_d else max(vals)
             out.append(r)
         return out[0], out[1]
+
+    def predicted_energy(self, o: BusObservation) -> float | None:
+        """The on-trip prediction planned on: the P90 with ``plan_on = "p90"`` when there is one."""
+        if self.cfg.plan_on == "p90" and o.predicted_trip_energy_p90_j is not None:
+            return o.predicted_trip_energy_p90_j
+        return o.predicted_trip_energy_j
 
     def energy_estimate(self, k: int, ratio_e: dict[str, float]) -> float:
         glob = max(ratio_e.values()) if ratio_e else 1.0
@@ -150,7 +157,8 @@ class DynamicDispatcher(BaseDispatcher):
             elif o.state == BusState.ON_TRIP:
                 t = self.instance.timetable.index[o.trip_id]
                 loc[k] = self.dest[t]
-                pred = o.predicted_trip_energy_j if o.predicted_trip_energy_j is not None else self.energy_estimate(t, ratio_e)
+                pred = self.predicted_energy(o)
+                pred = pred if pred is not None else self.energy_estimate(t, ratio_e)
                 energy[k] -= max(pred - (o.energy_used_j or 0.0), 0.0)
                 start = self.trip_start.get(o.trip_id, now_s)
                 arr = o.predicted_arrival_s if o.predicted_arrival_s is not None else start + self.planned_dur[t]

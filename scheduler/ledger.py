@@ -62,7 +62,9 @@ class DayResult:
 
 
 #: (predicted trip energy [J], predicted arrival [s], energy used so far [J]) of a bus on a trip
-Prediction = Callable[[LedgerBus, float], tuple[float, float, float]]
+#: (bus, now) -> (predicted trip energy [J], its P90 [J] or None, predicted arrival [s],
+#: energy used so far [J]) of a bus on a trip.
+Prediction = Callable[[LedgerBus, float], tuple[float, Optional[float], float, float]]
 
 
 class FleetLedger:
@@ -99,9 +101,10 @@ class FleetLedger:
                 kw.update(last_trip_id=x.last[0], last_trip_energy_j=x.last[1],
                           last_trip_arrival_s=x.last[2])
             if x.state == BusState.ON_TRIP:
-                energy, arrival, used = prediction(x, now)
+                energy, p90, arrival, used = prediction(x, now)
                 kw.update(trip_id=self.instance.timetable.trips[x.trip].trip_id, destination=x.dest,
-                          predicted_trip_energy_j=energy, predicted_arrival_s=arrival,
+                          predicted_trip_energy_j=energy, predicted_trip_energy_p90_j=p90,
+                          predicted_arrival_s=arrival,
                           energy_used_j=used)
             elif x.state == BusState.DEADHEADING:
                 kw.update(destination=x.dest)

@@ -38,7 +38,9 @@ class BusObservation:
 
     location is the terminal/depot where the bus stands (None while driving); for DEADHEADING it is
     None and ``destination`` names where the bus is heading (also the trip destination ON_TRIP).
-    predicted_trip_energy_j / predicted_arrival_s are the on-line ECP's values for the current trip.
+    predicted_trip_energy_j / predicted_arrival_s are the on-line ECP's values for the current trip
+    (battery energy); predicted_trip_energy_p90_j the upper bound of its interval, when the
+    prediction mode has one.
     """
 
     bus_id: str
@@ -49,6 +51,7 @@ class BusObservation:
     trip_id: str | None = None
     charger_id: str | None = None
     predicted_trip_energy_j: float | None = None
+    predicted_trip_energy_p90_j: float | None = None
     predicted_arrival_s: float | None = None
     energy_used_j: float | None = None
     last_trip_id: str | None = None

@@ -68,12 +68,12 @@ def replay(instance: Instance, dispatcher: Dispatcher, seed: int, traffic: str |
     t_end = float(tt.column("arrival_s").max()) + config.tail_s
     next_sample = t
 
-    def prediction(x, now: float) -> tuple[float, float, float]:
+    def prediction(x, now: float) -> tuple[float, None, float, float]:
         k, tru = x.trip, truth[x.index]
         prog = min(max((now - tru.t0) / (tru.t1 - tru.t0), 0.0), 1.0)
         pe = tru.energy_j * (1.0 + eps_e[k] * (1.0 - prog))
         ledger.prediction_error(x, pe, tru.energy_j)
-        return pe, tru.t1 + eps_a[k] * (1.0 - prog), tru.used_j
+        return pe, None, tru.t1 + eps_a[k] * (1.0 - prog), tru.used_j
 
     while t <= t_end:
         dispatcher.observe(t, ledger.observe(t, prediction))

@@ -100,6 +100,7 @@ def run_mode(mode, scenario, built, instance, plan, out: Path):
 
     from scenarios.cosim.engine import Engine, EngineSetup
     from scenarios.cosim.executor import run_day
+    from scenarios.modes import OnlineModes
     from scheduler.dynamic import DynamicDispatcher
     from scheduler.static_dispatch import StaticDispatcher
 
@@ -114,7 +115,8 @@ def run_mode(mode, scenario, built, instance, plan, out: Path):
                         initial_soc=instance.fleet.battery.initial_soc,
                         trace_every_s=scenario.outputs.trace_every_s,
                         sensors=scenario.plant.sensors, passengers=scenario.plant.passengers,
-                        fleet=scenario.plant.fleet, bus_ids=instance.fleet.all_ids)
+                        fleet=scenario.plant.fleet, bus_ids=instance.fleet.all_ids,
+                        ecp_mode="adaptive" if meta.prediction_mode == "adaptive" else "paper")
     if mode == "static":
         dispatcher = StaticDispatcher(plan, instance, min_charge_s=scenario.planning.min_charge_s)
     else:
@@ -129,7 +131,7 @@ def run_mode(mode, scenario, built, instance, plan, out: Path):
                 bar.update(done - bar.n)
         run = run_day(engine, instance, dispatcher, end_s=end, seed=meta.seed,
                       observe_interval_s=meta.observe_interval_s, traffic=meta.traffic,
-                      progress=progress)
+                      progress=progress, modes=OnlineModes(meta.prediction_mode, engine.route))
     wall = time.perf_counter() - t0
     day, eng = run.day, run.engine
     per_trip = day.per_trip.drop(columns=["wape_percent"])
@@ -145,6 +147,7 @@ def run_mode(mode, scenario, built, instance, plan, out: Path):
     wape = eng.trips["wape_percent"].dropna() if not eng.trips.empty else pd.Series([], dtype=float)
     summary["wape_mean_percent"] = float(wape.mean()) if len(wape) else None
     summary.update(seed=meta.seed, traffic=meta.traffic, mode=mode,
+                   prediction_mode=meta.prediction_mode, plan_on=scenario.dynamic.plan_on,
                    plan_method=plan.method, plan_fleet_size=plan.fleet_size,
                    plan_lower_bound=plan.lower_bound.value if plan.lower_bound else None,
                    sumo_teleports=eng.teleports, sumo_collisions=eng.collisions,

@@ -10,7 +10,9 @@ trip is the bus that drives it in SUMO.
 
 The ECP's E_trip is traction energy (the paper's model). The dispatcher plans with battery
 energy, so the observation adds the bus's auxiliary (HVAC) draw, which its BMS measures, over
-the trip's elapsed and predicted remaining time. Deadhead legs are timed moves off the network
+the trip's elapsed and predicted remaining time. The scenario's prediction mode
+(:class:`scenarios.modes.OnlineModes`) turns the bus's ECP estimate into that prediction, and
+its P90 where the mode has one; the learned modes learn from the day's completed trips. Deadhead legs are timed moves off the network
 whose energy is booked from the deadhead matrix (zero in the built-in scenarios, where depot
 and terminal coincide).
 """
@@ -23,6 +25,8 @@ import numpy as np
 from scheduler.ledger import DayResult, FleetLedger
 from scheduler.model import Instance
 from scheduler.protocol import BusState, Dispatcher
+
+from scenarios.modes import OnlineModes, TripSeries
 
 from .engine import Engine, EngineResult
 
@@ -39,8 +43,11 @@ class DayRun:
 
 
 def run_day(engine: Engine, instance: Instance, dispatcher: Dispatcher, *, end_s: float,
-            observe_interval_s: float, seed: int, traffic: str, progress=None) -> DayRun:
-    """Play the day in SUMO until every trip is done or ``end_s``; see the module docstring."""
+            observe_interval_s: float, seed: int, traffic: str, progress=None,
+            modes: OnlineModes | None = None) -> DayRun:
+    """Play the day in SUMO until every trip is done or ``end_s``; see the module docstring.
+
+    ``modes`` None predicts in the paper's mode."""
     ledger = FleetLedger(instance, initial_soc=engine.plant.soc)
     tt = instance.timetable
     battery = instance.fleet.battery
@@ -54,15 +61,20 @@ def run_day(engine: Engine, instance: Instance, dispatcher: Dispatcher, *, end_s
     aux_w = np.array([b.aux_power_w for b in engine.buses])
     bus_of_vehicle: dict[str, int] = {}
 
-    def prediction(x, now: float) -> tuple[float, float, float]:
+    if modes is None:
+        modes = OnlineModes("paper", engine.route)
+
+    def prediction(x, now: float) -> tuple[float, float | None, float, float]:
         log = engine.on_trip(x.index)
         trip = tt.trips[x.trip]
         est = log.ecp.last if log is not None else None
         if est is None:  # added, not yet inserted into the traffic
-            return trip.planned_energy_j, now + trip.duration_s, 0.0
+            return trip.planned_energy_j, None, now + trip.duration_s, 0.0
         elapsed = now - started_at.get(x.index, now)
-        aux = float(aux_w[x.index]) * (est.time_remaining_s + (elapsed if traction_sensor else 0.0))
-        return est.energy_trip_j + aux, now + est.time_remaining_s, log.battery_true_j
+        if not traction_sensor:  # the measured consumption already holds the auxiliaries
+            elapsed = 0.0
+        p = modes.predict(log.line_id, est, elapsed, float(aux_w[x.index]))
+        return p.energy_trip_j, p.energy_trip_p90_j, now + p.time_remaining_s, log.battery_true_j
 
     while engine.time_s < end_s:
         now = engine.time_s
@@ -87,6 +99,9 @@ def run_day(engine: Engine, instance: Instance, dispatcher: Dispatcher, *, end_s
         soc_before = plant.soc
         for row in engine.step():
             x = ledger.buses[bus_of_vehicle.pop(row["vehicle_id"])]
+            if row["finished"] and row["samples"] >= 2:
+                modes.trip_done(TripSeries.from_samples(row["line_id"], engine.samples(row["trip_id"]),
+                                                        float(aux_w[x.index])))
             if x.state == BusState.ON_TRIP:
                 ledger.set_soc(x, plant.soc[x.index])
                 ledger.trip_done(x, row["arrival_s"], row["energy_battery_true_kwh"] * 3.6e6,

@@ -94,9 +94,10 @@ def test_planning_maps_every_static_plan_field():
 
 def test_dynamic_table_maps_every_field(tmp_path):
     values = {f.name: (7 if f.name != "weights" else None) for f in dataclasses.fields(DynamicConfig)}
-    values.update(energy_margin=1.2, buffer_soc=0.05, ema_alpha=0.5)
+    values.update(energy_margin=1.2, buffer_soc=0.05, ema_alpha=0.5, plan_on="p90")
     del values["weights"]
-    body = "\n".join(f"{k} = {float(v)}" for k, v in values.items())
+    body = "\n".join(f"{k} = {v!r}" if isinstance(v, str) else f"{k} = {float(v)}"
+                     for k, v in values.items())
     s = load_scenario(_write(tmp_path, MINIMAL + "[dynamic]\n" + body + "\n[dynamic.weights]\nswap = 5.0\n"))
     for k, v in values.items():
         assert getattr(s.dynamic, k) == v, k
@@ -116,7 +117,10 @@ BAD = {
     "bad enum": (("traffic = \"none\"", "traffic = \"jam\""),
                  r"x\.toml: \[scenario\] traffic: expected one of none, light, medium, heavy, got 'jam'$"),
     "bad prediction mode": (("seed = 0", "seed = 0\nprediction_mode = \"oracle\""),
-                            r"x\.toml: \[scenario\] prediction_mode: expected one of paper, got 'oracle'$"),
+                            r"x\.toml: \[scenario\] prediction_mode: expected one of paper, traffic_aware, adaptive, "
+                            r"dwell_aux, calibrated, got 'oracle'$"),
+    "bad plan_on": (("buses = 2", "buses = 2\n[dynamic]\nplan_on = \"p95\""),
+                    r"x\.toml: \[dynamic\] plan_on: expected one of point, p90, got 'p95'$"),
     "bad HH:MM": (("service_end = \"07:00\"", "service_end = \"7h00\""),
                   r"x\.toml: \[scenario\] service_end: expected a time \"HH:MM\", got '7h00'$"),
     "HH:MM after 30:00": (("service_end = \"07:00\"", "service_end = \"30:30\""),
