@@ -25,6 +25,7 @@ import math
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
+import numpy as np
 from numba import njit
 
 from . import _kernels
@@ -35,9 +36,13 @@ from .params import GRAVITY_MPS2, BusParams
 from .route import Route
 
 @njit(cache=True, nogil=True)
-def _invert_force(cells, v0, sv, smax, f0, sf, tmax, nf1, power_w, speed_mps):
-    """Wheel force [N] with ``F v + loss(v, F) = power_w``: two fixed-point steps from
-    ``F = P / v`` (d loss / dF / v is a few per cent, so two steps leave ~1e-3 relative)."""
+def _invert_force(cells, consts, power_w, speed_mps):
+    """Wheel force [N] with ``F v + loss(v, F) = power_w`` on a LossMap (``cells`` and its
+    grid constants as one array: few arguments, since numba's dispatch costs per argument):
+    two fixed-point steps from ``F = P / v`` (d loss / dF / v is a few per cent, so two
+    steps leave ~1e-3 relative)."""
+    v0, sv, smax, f0, sf, tmax = consts[0], consts[1], consts[2], consts[3], consts[4], consts[5]
+    nf1 = int(consts[6])
     f = power_w / speed_mps
     for _ in range(2):
         f = (power_w - _kernels.loss_map(cells, v0, sv, smax, f0, sf, tmax, nf1, speed_mps, f)) \
@@ -520,6 +525,9 @@ class AdaptiveECP:
         self._base_loss = params.loss
         self._loss_kernel = ((params.loss._cells,) + params.loss._grid_consts
                              if isinstance(params.loss, LossMap) else None)
+        if self._loss_kernel is not None:
+            self._loss_cells = params.loss._cells
+            self._loss_consts = np.array(params.loss._grid_consts, dtype=float)
         self._regen_maps: dict[float, LossMap] = {}
         # what the predictor uses now; a prior counts as learned from the start
         self.applied = LearnedParams(params.rolling_coef, 1.0, params.accel_limit_mps2,
@@ -537,6 +545,7 @@ class AdaptiveECP:
                     int(s.window_samples), s.max_dt_s, s.phase_accel_mps2, s.phase_speed_mps)
         self._prev_t = self._prev_v = None
         self._was_standstill = True
+        self._standstill_w = self.est.standstill_power.value
         self._reset_window()
 
     # ------------------------------------------------------------------ inputs
@@ -618,6 +627,7 @@ class AdaptiveECP:
         e = self.est
         if standstill:
             e.standstill_power.add(power)
+            self._standstill_w = e.standstill_power.value
             if not self._was_standstill:
                 self._was_standstill = True
                 self._reset_window()
@@ -644,7 +654,7 @@ class AdaptiveECP:
                 e.accel.add(a, vm * dt)
             elif a < -a_phase:
                 e.decel.add(a, vm * dt)
-        p_net = power - e.standstill_power.value
+        p_net = power - self._standstill_w
         # Trustworthy samples only: at low speed F = P / v amplifies the power noise and the
         # loss-map error without bound and a from differenced speed noise dominates; small
         # powers are mostly loss-map error; very large ones (near the motor's peak) may be
@@ -667,9 +677,8 @@ class AdaptiveECP:
         i = est.point_index
         if phase == 1:
             # invert P = F v + loss(v, F): two fixed-point steps (dloss/dF / v << 1)
-            k = self._loss_kernel
-            if k is not None:
-                f = _invert_force(*k, p_net, vm)
+            if self._loss_kernel is not None:
+                f = _invert_force(self._loss_cells, self._loss_consts, p_net, vm)
             else:
                 f = p_net / vm
                 f = (p_net - self._loss(vm, f)) / vm
