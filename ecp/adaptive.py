@@ -131,6 +131,17 @@ class ParameterRLS:
         return self._t2 / self._t1
 
     @property
+    def rolling_force_coef(self) -> float:
+        """Estimated k_m c_r [-]: rolling force per processed ECAS weight, the product the
+        prediction uses and the best-identified combination (cruising alone fixes it)."""
+        return self._t2
+
+    @property
+    def rolling_force_coef_var(self) -> float:
+        """Variance of k_m c_r [-]."""
+        return self._p22
+
+    @property
     def mass_scale_var(self) -> float:
         """Variance of the mass scale [-]."""
         return self._p11
@@ -405,10 +416,12 @@ class LearnedParams:
 class AdaptiveSettings:
     """Thresholds of the adaptive mode (SI units); see the comments in :class:`AdaptiveECP`.
 
-    Sample selection for the RLS: mean speed above ``min_speed_mps``, power at the wheels
+    Sample selection for the RLS: mean speed above ``min_speed_mps``, electrical power
     between ``min_power_w`` and ``max_power_w``, |a| below ``max_abs_accel_mps2``; windows of
-    ``window_samples`` consecutive such samples. Driver limits use accelerations beyond
-    ``phase_accel_mps2`` at speeds above ``phase_speed_mps``. A learned value is applied
+    consecutive such samples spanning ``window_s``. Driver limits use accelerations over
+    spans of ``accel_span_s`` beyond ``phase_accel_mps2`` at speeds above
+    ``phase_speed_mps``. Windows and spans are in time, so that the noise of an
+    acceleration differenced from speed does not grow at short sample intervals. A learned value is applied
     when it moved by more than its ``tol_*`` and has at least the ``min_*`` evidence.
     """
 
@@ -416,7 +429,8 @@ class AdaptiveSettings:
     min_power_w: float = 5e3
     max_power_w: float = 160e3
     max_abs_accel_mps2: float = 1.5
-    window_samples: int = 3
+    window_s: float = 3.0
+    accel_span_s: float = 1.0
     max_dt_s: float = 5.0
     phase_accel_mps2: float = 0.2
     phase_speed_mps: float = 0.3
@@ -438,8 +452,9 @@ class AdaptiveSettings:
             vals = value if isinstance(value, tuple) else (value,)
             if not all(_finite(v) for v in vals):
                 raise InputError(f"AdaptiveSettings.{f.name}: must be finite, got {value!r}")
-        if self.window_samples < 1 or int(self.window_samples) != self.window_samples:
-            raise InputError("AdaptiveSettings.window_samples: must be an integer >= 1")
+        for name in ("window_s", "accel_span_s", "max_dt_s"):
+            if not getattr(self, name) > 0:
+                raise InputError(f"AdaptiveSettings.{name}: must be > 0, got {getattr(self, name)!r}")
         if not 0 < self.limits_forgetting <= 1:
             raise InputError("AdaptiveSettings.limits_forgetting: must be in (0, 1]")
         if not (0 < self.accel_range_mps2[0] < self.accel_range_mps2[1]):
@@ -542,7 +557,9 @@ class AdaptiveECP:
         self._sin = [x * c for x, c in zip(grade, self._cos)]
         s = settings
         self._th = (s.min_speed_mps, s.min_power_w, s.max_power_w, s.max_abs_accel_mps2,
-                    int(s.window_samples), s.max_dt_s, s.phase_accel_mps2, s.phase_speed_mps)
+                    s.window_s - 1e-9, s.max_dt_s, s.phase_accel_mps2, s.phase_speed_mps,
+                    s.accel_span_s - 1e-9)
+        self._span_t = self._span_v = None
         self._prev_t = self._prev_v = None
         self._was_standstill = True
         self._standstill_w = self.est.standstill_power.value
@@ -602,6 +619,7 @@ class AdaptiveECP:
         self._w_y = 0.0
         self._w_p = 0.0
         self._w_peak = 0.0
+        self._w_amax = 0.0
         self._w_sin = 0.0
         self._w_cos = 0.0
         self._w_v2 = 0.0
@@ -620,12 +638,13 @@ class AdaptiveECP:
         if est.flag_bits & _UNTRUSTED or not (math.isfinite(v) and math.isfinite(power)
                                               and math.isfinite(t)):
             # an unusable sample breaks the finite difference and the window
-            self._prev_t = self._prev_v = None
+            self._prev_t = self._prev_v = self._span_t = None
             self._reset_window()
             return
         self._prev_t, self._prev_v = t, v
         e = self.est
         if standstill:
+            self._span_t, self._span_v = t, 0.0  # a launch is measured from rest
             e.standstill_power.add(power)
             self._standstill_w = e.standstill_power.value
             if not self._was_standstill:
@@ -636,9 +655,10 @@ class AdaptiveECP:
         self._was_standstill = False
         if prev_t is None:
             return
-        v_min, p_min, p_max, a_max, n_win, dt_max, a_phase, v_phase = self._th
+        v_min, p_min, p_max, a_max, win_s, dt_max, a_phase, v_phase, span_s = self._th
         dt = t - prev_t
         if not 0.0 < dt <= dt_max:
+            self._span_t = None
             self._reset_window()
             return
         # The plant's power over a step is that of its mean speed and mean acceleration.
@@ -649,19 +669,28 @@ class AdaptiveECP:
         # be dragged down by the samples that straddle the start or end of a phase (they
         # average the plateau with cruising), the median stays at the plateau. Weighting by
         # distance: eq. (5)/(7) apply a_acc / a_dec per metre, not per second.
-        if vm > v_phase:
-            if a > a_phase:
-                e.accel.add(a, vm * dt)
-            elif a < -a_phase:
-                e.decel.add(a, vm * dt)
+        span_t = self._span_t
+        if span_t is None:
+            self._span_t, self._span_v = prev_t, prev_v
+        elif t - span_t >= span_s:
+            span = t - span_t
+            a_span = (v - self._span_v) / span
+            v_span = 0.5 * (v + self._span_v)
+            if v_span > v_phase:
+                if a_span > a_phase:
+                    e.accel.add(a_span, v_span * span)
+                elif a_span < -a_phase:
+                    e.decel.add(a_span, v_span * span)
+            self._span_t, self._span_v = t, v
         p_net = power - self._standstill_w
         # Trustworthy samples only: at low speed F = P / v amplifies the power noise and the
         # loss-map error without bound and a from differenced speed noise dominates; small
         # powers are mostly loss-map error; very large ones (near the motor's peak) may be
         # derated and lie at the edge of the map; |a| large means jerky manoeuvres whose
         # ECAS/drive-line transients the model does not describe. Regeneration may be
-        # clipped by the unknown regen limit, so braking samples never enter the RLS; they
-        # feed the regen-limit estimator instead.
+        # clipped by the regen limit: braking windows feed the regen-limit estimator, and
+        # enter the RLS only once a limit is known and they stayed well below it (they are
+        # what identifies the mass scale besides launches, which the power cap cuts short).
         if vm > v_min and -a_max < a < a_max and p_min < p_net < p_max:
             phase = 1
         elif vm > v_min and p_net < -p_min:
@@ -669,23 +698,27 @@ class AdaptiveECP:
         else:
             phase = 0
         if phase != self._w_phase:
-            self._reset_window()
+            if self._w_phase != 0:
+                self._reset_window()
             if phase == 0:
                 return
             self._w_phase = phase
             self._w_v0 = prev_v
+        elif phase == 0:
+            return  # no window open and nothing to learn from this sample
         i = est.point_index
-        if phase == 1:
-            # invert P = F v + loss(v, F): two fixed-point steps (dloss/dF / v << 1)
-            if self._loss_kernel is not None:
-                f = _invert_force(self._loss_cells, self._loss_consts, p_net, vm)
-            else:
-                f = p_net / vm
-                f = (p_net - self._loss(vm, f)) / vm
-                f = (p_net - self._loss(vm, f)) / vm
-            self._w_y += f * dt
-        elif -p_net > self._w_peak:
+        # invert P = F v + loss(v, F): two fixed-point steps (dloss/dF / v << 1)
+        if self._loss_kernel is not None:
+            f = _invert_force(self._loss_cells, self._loss_consts, p_net, vm)
+        else:
+            f = p_net / vm
+            f = (p_net - self._loss(vm, f)) / vm
+            f = (p_net - self._loss(vm, f)) / vm
+        self._w_y += f * dt
+        if -p_net > self._w_peak:
             self._w_peak = -p_net
+        if a > self._w_amax or a < -self._w_amax:
+            self._w_amax = abs(a)
         self._w_p += p_net * dt
         self._w_v2 += vm * vm * dt
         self._w_sin += self._sin[i] * dt
@@ -693,7 +726,7 @@ class AdaptiveECP:
         self._w_t += dt
         self._w_n += 1
         self._w_v1 = v
-        if self._w_n >= n_win:
+        if self._w_t >= win_s:
             self._close_window(est.mass_kg / self.applied.mass_scale)
 
     def _close_window(self, mass_ecas: float) -> None:
@@ -703,16 +736,21 @@ class AdaptiveECP:
         sin, cos = self._w_sin / T, self._w_cos / T
         p = self.base_params
         w = mass_ecas * GRAVITY_MPS2
+        rls = self.est.rls
+        phi1 = p.effective_mass_factor * a / GRAVITY_MPS2 + sin
+        y = (self._w_y / T - p.aero_coef_kg_per_m * v2) / w
         if self._w_phase == 1:
-            y = (self._w_y / T - p.aero_coef_kg_per_m * v2) / w
-            self.est.rls.update(y, p.effective_mass_factor * a / GRAVITY_MPS2 + sin, cos)
+            rls.update(y, phi1, cos)
         else:
-            rls = self.est.rls
+            regen = self.est.regen
             k, kc = rls.mass_scale, rls.mass_scale * rls.rolling_coef
-            f = w * (k * (p.effective_mass_factor * a / GRAVITY_MPS2 + sin) + kc * cos) \
-                + p.aero_coef_kg_per_m * v2
+            f = w * (k * phi1 + kc * cos) + p.aero_coef_kg_per_m * v2
             vm = math.sqrt(v2)
-            self.est.regen.add_window(self._w_p / T, self._w_peak, f * vm + self._loss(vm, f))
+            regen.add_window(self._w_p / T, self._w_peak, f * vm + self._loss(vm, f))
+            limit = regen.limit_w
+            if limit is not None and self._w_peak < 0.7 * limit and \
+                    self._w_amax < self.settings.max_abs_accel_mps2:
+                rls.update(y, phi1, cos)
         self._reset_window()
 
     # ------------------------------------------------------------------ re-parameterising

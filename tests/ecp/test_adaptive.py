@@ -263,14 +263,28 @@ def two_trips():
     return first, second, trip1, trip2
 
 
+def assert_learned_the_true_bus(ad):
+    """Tolerances about twice the largest error measured at sample intervals of 1, 0.5 and
+    0.25 s (k_m c_r: 1.3e-4, k_m: 0.013, c_r: 1.2e-4, regen: 2 %, limits: 0.05 m/s^2).
+
+    One trip identifies the rolling force per ECAS weight k_m c_r well (every cruise window)
+    and the mass scale k_m alone only from launches, which the power cap cuts short: its
+    reported std after one trip is ~0.013, so its tolerance is ~2.3 sigma."""
+    got, rls = ad.learned(), ad.est.rls
+    true_km = 1 / 1.019                                            # ECAS +1.9 %
+    assert rls.rolling_force_coef == pytest.approx(true_km * TRUE_CR, abs=3e-4)
+    assert got.mass_scale == pytest.approx(true_km, abs=0.03)
+    assert math.sqrt(got.mass_scale_var) < 0.02                    # prior std 0.05
+    assert got.rolling_coef == pytest.approx(TRUE_CR, abs=4e-4)    # c_a 3.4 vs 3.36 leaks in
+    assert got.regen_limit_w == pytest.approx(TRUE_REGEN_W, rel=0.04)
+    assert got.accel_limit_mps2 == pytest.approx(1.1, abs=0.1)
+    assert got.decel_limit_mps2 == pytest.approx(-1.3, abs=0.1)
+
+
 def test_adaptive_learns_the_true_bus_on_the_first_trip(two_trips):
     first, second, _, _ = two_trips
     got = first.learned()
-    assert got.rolling_coef == pytest.approx(TRUE_CR, abs=4e-4)     # c_a 3.4 vs 3.36 leaks in
-    assert got.mass_scale == pytest.approx(1 / 1.019, abs=0.005)   # ECAS +1.9 %
-    assert got.regen_limit_w == pytest.approx(TRUE_REGEN_W, rel=0.03)
-    assert got.accel_limit_mps2 == pytest.approx(1.1, abs=0.1)
-    assert got.decel_limit_mps2 == pytest.approx(-1.3, abs=0.1)
+    assert_learned_the_true_bus(first)
     assert first.reparameterisations >= 1
     # the second trip starts with the learned values applied
     assert second.params.rolling_coef == pytest.approx(got.rolling_coef, abs=2e-4)
@@ -281,7 +295,7 @@ def test_adaptive_beats_the_paper_mode_on_the_second_trip(two_trips):
     _, _, trip1, trip2 = two_trips
     wape_on, pe_on = trip2["online"]
     wape_ad, pe_ad = trip2["adaptive"]
-    # measured: WAPE 12.7 % -> 3.5 %, PE at departure 17.0 % -> 4.0 %
+    # measured: WAPE 12.7 % -> 3.4 %, PE at departure 17.0 % -> 3.9 %
     assert wape_ad < 0.5 * wape_on and wape_on - wape_ad > 5.0
     assert pe_ad < 0.5 * pe_on and pe_on - pe_ad > 0.08
     # learning within the first trip already helps (10.6 % -> 8.0 %), and never starts worse
@@ -335,3 +349,16 @@ def test_adaptive_tolerates_bad_samples_and_stays_in_range(samples):
     assert 0.8 <= got.mass_scale <= 1.2 and 0.002 <= got.rolling_coef <= 0.02
     assert 0.3 <= got.accel_limit_mps2 <= 2.5 and -3.0 <= got.decel_limit_mps2 <= -0.3
     assert math.isfinite(ad.last.energy_trip_j)
+
+
+def test_learning_does_not_depend_on_the_sample_interval():
+    # windows and acceleration spans are in time: at 0.5 s the differenced-speed noise per
+    # sample doubles, the estimates must stay within the tolerances of the 1 s trip
+    route = paper_like_route()
+    plant = Plant([true_bus()], route.projection.to_lonlat,
+                  sensors=SensorParams(current_location="traction_inverter"),
+                  initial_passengers=27)
+    ad = AdaptiveECP(route)
+    drive_plant(plant, route, drive_trace(route, DRIVER, mass_kg=15025.0, seed=1, dt_s=0.5,
+                                          slowdowns=[Slowdown(2500, 2600, 3.0)]), {"a": ad})
+    assert_learned_the_true_bus(ad)
