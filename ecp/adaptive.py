@@ -431,6 +431,8 @@ class AdaptiveSettings:
     max_abs_accel_mps2: float = 1.5
     window_s: float = 3.0
     accel_span_s: float = 1.0
+    accel_quantile: float = 0.9
+    decel_quantile: float = 0.5
     max_dt_s: float = 5.0
     phase_accel_mps2: float = 0.2
     phase_speed_mps: float = 0.3
@@ -455,6 +457,9 @@ class AdaptiveSettings:
         for name in ("window_s", "accel_span_s", "max_dt_s"):
             if not getattr(self, name) > 0:
                 raise InputError(f"AdaptiveSettings.{name}: must be > 0, got {getattr(self, name)!r}")
+        for name in ("accel_quantile", "decel_quantile"):
+            if not 0 < getattr(self, name) < 1:
+                raise InputError(f"AdaptiveSettings.{name}: must be in (0, 1)")
         if not 0 < self.limits_forgetting <= 1:
             raise InputError("AdaptiveSettings.limits_forgetting: must be in (0, 1]")
         if not (0 < self.accel_range_mps2[0] < self.accel_range_mps2[1]):
@@ -495,8 +500,8 @@ class AdaptiveEstimators:
         dlo, dhi = s.decel_range_mps2
         return LearnedParams(
             self.rls.rolling_coef, self.rls.mass_scale,
-            min(max(self.accel.quantile(0.5), lo), hi),
-            min(max(self.decel.quantile(0.5), dlo), dhi),
+            min(max(self.accel.quantile(s.accel_quantile), lo), hi),
+            min(max(self.decel.quantile(1.0 - s.decel_quantile), dlo), dhi),
             self.regen.limit_w, max(self.rls.rolling_coef_var, 1e-14),
             max(self.rls.mass_scale_var, 1e-14))
 

@@ -265,7 +265,8 @@ def two_trips():
 
 def assert_learned_the_true_bus(ad):
     """Tolerances about twice the largest error measured at sample intervals of 1, 0.5 and
-    0.25 s (k_m c_r: 1.3e-4, k_m: 0.013, c_r: 1.2e-4, regen: 2 %, limits: 0.05 m/s^2).
+    0.25 s (k_m c_r: 1.3e-4, k_m: 0.013, c_r: 1.2e-4, regen: 2 %, limits: 0.07 m/s^2, the
+    acceleration's 0.9 quantile reading some speed noise).
 
     One trip identifies the rolling force per ECAS weight k_m c_r well (every cruise window)
     and the mass scale k_m alone only from launches, which the power cap cuts short: its
@@ -295,7 +296,7 @@ def test_adaptive_beats_the_paper_mode_on_the_second_trip(two_trips):
     _, _, trip1, trip2 = two_trips
     wape_on, pe_on = trip2["online"]
     wape_ad, pe_ad = trip2["adaptive"]
-    # measured: WAPE 12.7 % -> 3.4 %, PE at departure 17.0 % -> 3.9 %
+    # measured: WAPE 12.7 % -> 3.3 %, PE at departure 17.0 % -> 3.7 %
     assert wape_ad < 0.5 * wape_on and wape_on - wape_ad > 5.0
     assert pe_ad < 0.5 * pe_on and pe_on - pe_ad > 0.08
     # learning within the first trip already helps (10.6 % -> 8.0 %), and never starts worse
