@@ -7,8 +7,8 @@ inputs only (measured speed, U I, the matched point, the processed ECAS mass), l
 
 * the rolling-resistance coefficient and a mass scale (true mass / processed ECAS mass) by
   recursive least squares on the longitudinal model (:class:`ParameterRLS`);
-* the driver's acceleration and braking limits (:class:`ForgettingMean` of the acceleration
-  in launch and braking phases);
+* the driver's acceleration and braking limits (quantiles of a :class:`ForgettingHistogram`
+  of the acceleration in launch and braking phases);
 * the electrical regeneration limit of the inverter (:class:`RegenLimitEstimator`), which the
   paper's model lacks; the predictor then uses :meth:`ecp.loss.LossMap.with_regen_limit`.
 
@@ -420,7 +420,8 @@ class AdaptiveSettings:
     between ``min_power_w`` and ``max_power_w``, |a| below ``max_abs_accel_mps2``; windows of
     consecutive such samples spanning ``window_s``. Driver limits use accelerations over
     spans of ``accel_span_s`` beyond ``phase_accel_mps2`` at speeds above
-    ``phase_speed_mps``. Windows and spans are in time, so that the noise of an
+    ``phase_speed_mps``: the ``accel_quantile`` of launches and the ``decel_quantile`` of
+    braking (as a fraction of the hardest: 0.5 is the median). Windows and spans are in time, so that the noise of an
     acceleration differenced from speed does not grow at short sample intervals. A learned value is applied
     when it moved by more than its ``tol_*`` and has at least the ``min_*`` evidence.
     """
@@ -669,11 +670,14 @@ class AdaptiveECP:
         # The plant's power over a step is that of its mean speed and mean acceleration.
         vm = 0.5 * (v + prev_v)
         a = (v - prev_v) / dt
-        # Driver limits: distance-weighted median of the acceleration in launch / braking
-        # phases. A driver spends most of a launch or a stop near a plateau; the mean would
-        # be dragged down by the samples that straddle the start or end of a phase (they
-        # average the plateau with cruising), the median stays at the plateau. Weighting by
-        # distance: eq. (5)/(7) apply a_acc / a_dec per metre, not per second.
+        # Driver limits: distance-weighted quantiles of the acceleration over spans of
+        # accel_span_s in launch / braking phases (settings.accel_quantile, decel_quantile).
+        # A quantile, not a mean: the mean is dragged down by the spans that straddle the
+        # start or end of a phase (they average the plateau with cruising). Acceleration: a
+        # high quantile, the free-flow capability eq. (5) caps, since slower launches are
+        # mostly a leader's doing; braking: the median, since eq. (7) should brake as the
+        # driver usually does and hard stops are mostly forced. Weighting by distance: eqs.
+        # (5)/(7) apply a_acc / a_dec per metre, not per second.
         span_t = self._span_t
         if span_t is None:
             self._span_t, self._span_v = prev_t, prev_v
