@@ -26,13 +26,14 @@ trips. Nothing is learned from the trip predicted.
 """
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass, field
 from typing import Callable, Optional, Sequence
 
 import numpy as np
 import pandas as pd
 
-from ecp.dwell import StopHistory, mass_corrected_remaining_j, mass_sensitivity_j_per_kg
+from ecp.dwell import StopHistory, free_mass_sensitivity_j_per_kg, mass_corrected_remaining_j
 from ecp.errors import InputError
 from ecp.history import ErrorQuantiles, LineHistory, RemainingScale, traffic_aware_series
 from ecp.online import OnlineECP
@@ -126,20 +127,48 @@ class LineModel:
     ecp: OnlineECP
 
     def mass_corrected(self, distance_m, speed_mps, mass_kg, remaining_j):
-        """The remaining energy at the mass expected over the stops ahead (ecp.dwell)."""
+        """The remaining energy at the mass expected over the stops ahead (ecp.dwell), along
+        a series of samples."""
         d = np.asarray(distance_m, float)
         m = np.asarray(mass_kg, float)
         ahead = self.stops.mass_ahead_series(d, m)
-        sens = np.zeros(d.size)
-        d0 = self.route.distance_m - self.route.distance_m[0]
-        idx = np.clip(np.searchsorted(d0, d, side="right") - 1, 0, d0.size - 1)
+        idx = self.point_index(d)
         v = np.maximum(np.nan_to_num(np.asarray(speed_mps, float)), 0.0)
-        # the sensitivity only matters where a load change is still expected: a handful of
-        # ECP evaluations per stop leg, not one per sample
-        for k in np.flatnonzero(np.abs(ahead - m) > 1.0):
-            sens[k] = mass_sensitivity_j_per_kg(self.ecp, int(idx[k]), float(v[k]), float(m[k]),
-                                                toward_kg=float(ahead[k]))
+        sens = np.zeros(d.size)
+        # one sensitivity table per (mass on board, direction): the mass changes at stops only
+        need = np.abs(ahead - m) > 1.0
+        keys = np.stack([m, np.sign(ahead - m)], axis=1)
+        for mass, sign in np.unique(keys[need], axis=0):
+            sel = need & (m == mass) & (np.sign(ahead - m) == sign)
+            sens[sel] = free_mass_sensitivity_j_per_kg(self.ecp, idx[sel], float(mass),
+                                                       toward_kg=float(mass + sign),
+                                                       speed_mps=v[sel])
         return mass_corrected_remaining_j(remaining_j, m, ahead, sens)
+
+    def point_index(self, distance_m):
+        d0 = self.route.distance_m - self.route.distance_m[0]
+        return np.clip(np.searchsorted(d0, distance_m, side="right") - 1, 0, d0.size - 1)
+
+    def predict_one(self, mode: str, distance_m: float, speed_mps: float, mass_kg: float,
+                    consumed_j: float,
+                    paper_trip_j: float, paper_time_s: float) -> tuple[float, float]:
+        """:func:`predict_arrays` for one sample, in a handful of scalar lookups (the on-line
+        path: no arrays built per call)."""
+        e, t = paper_trip_j, paper_time_s
+        if mode in ("dwell_aux", "calibrated"):
+            ahead = self.stops.mass_ahead_kg(distance_m, mass_kg)
+            if abs(ahead - mass_kg) > 1.0:
+                sens = float(free_mass_sensitivity_j_per_kg(
+                    self.ecp, int(self.point_index(distance_m)), mass_kg, toward_kg=ahead,
+                    speed_mps=max(speed_mps, 0.0)))
+                e = consumed_j + (e - consumed_j) + sens * (ahead - mass_kg)
+            t = t + self.stops.remaining_dwell_s(distance_m)
+        if mode in ("traffic_aware", "calibrated"):
+            de, dt = self.history.expected_extra(distance_m, mass_kg)
+            e, t = e + de, t + dt
+        if mode == "calibrated" and self.scale is not None:
+            e = consumed_j + self.scale.value * (e - consumed_j)
+        return e, t
 
 
 @dataclass
@@ -325,11 +354,17 @@ class OnlineModes:
 
     def predict(self, line_id: str, est, elapsed_s: float, aux_power_w: float) -> ModePrediction:
         """From the bus's current ECP estimate (an :class:`ecp.online.ECPEstimate`)."""
-        e, t = predict_arrays(self._base, self.models.lines.get(line_id), [est.distance_m],
-                              [est.speed_mps], [est.mass_kg], [est.energy_consumed_j],
-                              [est.energy_trip_j], [est.time_remaining_s])
-        e_b = battery_j(elapsed_s, aux_power_w, e, t)
-        length = self.route_of(line_id).length_m
-        iv = self.models.interval(self._base, "battery", e_b,
-                                  min(max(est.distance_m / length, 0.0), 1.0))
-        return ModePrediction(float(e_b[0]), None if iv is None else float(iv[1][0]), float(t[0]))
+        model = self.models.lines.get(line_id)
+        if model is None or self._base == "paper":
+            e, t = est.energy_trip_j, est.time_remaining_s
+        else:
+            e, t = model.predict_one(self._base, est.distance_m, est.speed_mps, est.mass_kg,
+                                     est.energy_consumed_j, est.energy_trip_j, est.time_remaining_s)
+        e_b = e + aux_power_w * (elapsed_s + t)
+        q = self.models.quantiles.get((self._base, "battery"))
+        p90 = None
+        if q is not None:
+            progress = min(max(est.distance_m / self.route_of(line_id).length_m, 0.0), 1.0)
+            b = min(max(bisect.bisect_right(q.edges, progress) - 1, 0), q.high.size - 1)
+            p90 = e_b * (1.0 + float(q.high[b]))
+        return ModePrediction(e_b, p90, t)

@@ -117,3 +117,30 @@ def test_bad_input_is_named():
     e, t = predict_arrays("calibrated", None, rec.distance_m, rec.speed_mps, rec.mass_kg,
                           rec.energy_consumed_j, rec.energy_trip_j, rec.time_remaining_s)
     np.testing.assert_array_equal(e, rec.energy_trip_j)
+
+
+@pytest.mark.parametrize("mode", ["traffic_aware", "dwell_aux", "calibrated"])
+def test_the_online_scalar_path_equals_the_series(learned, mode):
+    models, (rec, _) = learned
+    model = models.lines["L"]
+    e, t = series(rec, mode, model)
+    for k in range(0, rec.time_s.size, 97):
+        e1, t1 = model.predict_one(mode, float(rec.distance_m[k]), float(rec.speed_mps[k]),
+                                   float(rec.mass_kg[k]),
+                                   float(rec.energy_consumed_j[k]), float(rec.energy_trip_j[k]),
+                                   float(rec.time_remaining_s[k]))
+        assert e1 == pytest.approx(e[k], rel=1e-9) and t1 == pytest.approx(t[k], rel=1e-9)
+
+
+def test_the_tabled_mass_sensitivity_is_close_to_the_ecp_recomputed():
+    from ecp.dwell import free_mass_sensitivity_j_per_kg, mass_sensitivity_j_per_kg
+
+    online = ecp.OnlineECP(ROUTE)
+    worst = 0.0
+    for index in range(0, ROUTE.n_points - 200, 50):
+        for v in (0.0, 8.0, 14.0):
+            full = mass_sensitivity_j_per_kg(online, index, v, 15000.0)
+            tab = free_mass_sensitivity_j_per_kg(online, index, 15000.0, speed_mps=v)
+            worst = max(worst, abs(tab - full) / abs(full))
+    # measured: 6.1 % at most (the head the bus's speed shapes beyond its kinetic energy)
+    assert worst < 0.065
