@@ -13,7 +13,10 @@ with the PNGs beside it, and every table as CSV:
   size of the grid whose runs (every seed) had no stranded bus and no cancelled trip, or
   "not reached";
 - ``wape_by_traffic.csv``: the ECP's mean WAPE per traffic level and mode over runs, with the
-  seed paper's 3.1 %.
+  seed paper's 3.1 %;
+- ``prediction_modes.csv`` (when ``prediction_mode`` is a grid axis): per other grid point,
+  prediction variant (mode, ``dynamic.plan_on``) and metric, the dynamic dispatcher's mean and
+  the paired difference against the paper mode planned on its point prediction.
 
 The text only states what the intervals say (excludes 0 or not) and always shows n.
 Exit status 0, or 2 on bad input (one line on stderr).
@@ -34,7 +37,7 @@ import pandas as pd
 
 from ecp.errors import InputError
 
-__all__ = ["METRICS", "PAPER_WAPE_PERCENT", "build_report", "compare_modes", "fleet_needed",
+__all__ = ["METRICS", "PAPER_WAPE_PERCENT", "build_report", "compare_modes", "compare_predictions", "fleet_needed",
            "paired_interval", "wape_by_traffic", "main"]
 
 PAPER_WAPE_PERCENT = 3.1
@@ -121,6 +124,48 @@ def compare_modes(summary: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
                          "diff_mean": mean, "diff_ci95_low": low, "diff_ci95_high": high,
                          "n_pairs": n, "verdict": _verdict(mean, low, high, n)})
     return _traffic_sort(pd.DataFrame(rows), pts)
+
+
+#: grid axes that choose the prediction and how the dispatcher plans on it
+PREDICTION_AXES = ("prediction_mode", "dynamic.plan_on")
+#: extra per-run metrics of the prediction comparison (lower is better, as in METRICS)
+PREDICTION_METRICS = {**METRICS, "bus_minutes_below_reserve": "bus-minutes below the reserve SOC",
+                      "battery_pe_start_mean_percent": "|error| of the dispatcher's energy at start [%]"}
+
+
+def compare_predictions(summary: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
+    """Per other grid point, prediction variant and metric: the dynamic dispatcher's mean over
+    seeds with each prediction (mode, plan_on) against the paper mode planned on the point
+    prediction, paired by seed (same point otherwise: same traffic, plan and plant)."""
+    pred_axes = [a for a in PREDICTION_AXES if a in axes and a in summary.columns]
+    if "prediction_mode" not in pred_axes:
+        return pd.DataFrame()
+    others = [a for a in _point_axes(summary, axes) if a not in pred_axes]
+    dyn = summary[summary["mode"] == "dynamic"].copy()
+    if "dynamic.plan_on" not in dyn:
+        dyn["dynamic.plan_on"] = "point"
+    is_base = (dyn["prediction_mode"] == "paper") & (dyn["dynamic.plan_on"] == "point")
+    rows = []
+    groups = dyn.groupby(others, sort=False, dropna=False) if others else [((), dyn)]
+    for key, g in groups:
+        key = key if isinstance(key, tuple) else (key,)
+        base = g[is_base.loc[g.index]].set_index("seed")
+        for (mode, plan_on), v in g[~is_base.loc[g.index]].groupby(["prediction_mode", "dynamic.plan_on"],
+                                                                   sort=False):
+            v = v.set_index("seed")
+            both = v.index.intersection(base.index)
+            for m, label in PREDICTION_METRICS.items():
+                if m not in g.columns:
+                    continue
+                diff = (v.loc[both, m].astype(float) - base.loc[both, m].astype(float)).to_numpy()
+                mean, low, high, n = paired_interval(diff)
+                verdict = _verdict(mean, low, high, n).replace("dynamic", "variant")
+                rows.append({**dict(zip(others, key)), "prediction_mode": mode, "plan_on": plan_on,
+                             "metric": m, "variant_mean": v[m].astype(float).mean(),
+                             "paper_point_mean": base[m].astype(float).mean() if len(base) else math.nan,
+                             "diff_mean": mean, "diff_ci95_low": low, "diff_ci95_high": high,
+                             "n_pairs": n, "verdict": verdict})
+    return _traffic_sort(pd.DataFrame(rows), others) if rows else pd.DataFrame()
 
 
 def fleet_needed(summary: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
@@ -265,6 +310,14 @@ def _findings(cmp: pd.DataFrame, axes: list[str]) -> list[str]:
     return out
 
 
+def _prediction_finding(r: pd.Series, others: list[str]) -> str:
+    where = ", ".join(f"{a} = {r[a]}" for a in others) or "all runs"
+    return (f"{where}: {r['prediction_mode']} / plan_on {r['plan_on']}: "
+            f"{PREDICTION_METRICS[r['metric']]} {r['diff_mean']:+.2f} "
+            f"[{r['diff_ci95_low']:.2f}, {r['diff_ci95_high']:.2f}] against paper / point "
+            f"(n = {int(r['n_pairs'])} paired seeds; {r['verdict']})")
+
+
 def build_report(results: Path, fmt: str = "html") -> Path:
     """Write the report and its CSV tables into ``results/report``; returns the document's path."""
     from scenarios.sweep import read_results
@@ -287,6 +340,9 @@ def build_report(results: Path, fmt: str = "html") -> Path:
     need = fleet_needed(summary, axes)
     wape = wape_by_traffic(summary)
     cmp.to_csv(out / "comparison.csv", index=False)
+    pred = compare_predictions(summary, axes)
+    if not pred.empty:
+        pred.to_csv(out / "prediction_modes.csv", index=False)
     need.to_csv(out / "fleet_needed.csv", index=False)
     wape.to_csv(out / "wape_by_traffic.csv", index=False)
     pts = _point_axes(summary, axes)
@@ -323,6 +379,16 @@ def build_report(results: Path, fmt: str = "html") -> Path:
          [f"Mean over runs of each run's mean trip WAPE; the seed paper reports "
           f"{PAPER_WAPE_PERCENT} % on six rural trips.", ("img", "wape"), ("table", wape)]),
     ]
+    if not pred.empty:
+        resolved = pred[pred["verdict"].str.startswith("variant")]
+        sections.append((
+            "What the prediction mode changes in the dynamic dispatcher's day",
+            ["Each prediction variant (mode, plan_on) against the paper mode planned on its point "
+             "prediction; differences are variant - paper, paired by seed at the same grid point, "
+             "95 % t-intervals over the n pairs. Lower is better for every metric."]
+            + [_prediction_finding(r, list(pred.columns[:pred.columns.get_loc("prediction_mode")]))
+               for _, r in resolved.iterrows()]
+            + [("table", pred)]))
     if failures:
         sections.append(("Failed runs", [("table", pd.DataFrame(
             [{"run_id": f["run_id"], "error": f["error"]} for f in failures]))]))

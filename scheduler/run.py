@@ -143,7 +143,14 @@ def run_mode(mode, scenario, built, instance, plan, out: Path):
         per_trip = per_trip.merge(q, on="trip_id", how="left")
     else:
         per_trip["wape_percent"] = np.nan
+    per_trip = per_trip.merge(run.predictions, on="trip_id", how="left")
+    if not eng.trips.empty:
+        per_trip = per_trip.merge(eng.trips[["trip_id", "energy_battery_true_kwh"]], on="trip_id",
+                                  how="left")
+    else:
+        per_trip["energy_battery_true_kwh"] = np.nan
     summary = dict(day.summary)
+    summary.update(prediction_quality(per_trip))
     wape = eng.trips["wape_percent"].dropna() if not eng.trips.empty else pd.Series([], dtype=float)
     summary["wape_mean_percent"] = float(wape.mean()) if len(wape) else None
     summary.update(seed=meta.seed, traffic=meta.traffic, mode=mode,
@@ -162,6 +169,24 @@ def run_mode(mode, scenario, built, instance, plan, out: Path):
         plot_soc(day.soc_series, out / f"soc_{mode}.png", instance.fleet.battery.reserve_soc)
         plot_gantt(day.per_trip, day.charging, out / f"gantt_{mode}.png")
     return summary, per_trip
+
+
+def prediction_quality(per_trip: pd.DataFrame) -> dict:
+    """How the dispatcher's inputs fared on the trips that drove their whole route: the mean
+    |error| of the mode's battery-energy prediction at the trip's first observation, and the
+    share of trips whose energy its P90 covered (None where the mode gave no P90)."""
+    ok = per_trip[per_trip.get("drove_whole_route", pd.Series(False, index=per_trip.index)).fillna(False).astype(bool)]
+    true = ok["energy_battery_true_kwh"].to_numpy(float)
+    pred = ok["predicted_battery_at_start_kwh"].to_numpy(float)
+    p90 = ok["predicted_p90_at_start_kwh"].to_numpy(float)
+    sel = np.isfinite(true) & np.isfinite(pred) & (true > 0)
+    has = sel & np.isfinite(p90)
+    return {"battery_pe_start_mean_percent": float(np.mean(np.abs(pred[sel] - true[sel]) / true[sel]) * 100)
+            if sel.any() else None,
+            "battery_bias_start_mean_percent": float(np.mean((pred[sel] - true[sel]) / true[sel]) * 100)
+            if sel.any() else None,
+            "p90_coverage_start": float(np.mean(true[has] <= p90[has])) if has.any() else None,
+            "p90_trips": int(has.sum())}
 
 
 def _jsonable(d: dict) -> dict:

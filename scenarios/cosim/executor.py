@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 
 from scheduler.ledger import DayResult, FleetLedger
 from scheduler.model import Instance
@@ -36,10 +37,13 @@ SOC_SAMPLE_S = 60.0
 
 @dataclass
 class DayRun:
-    """A finished day: the scheduling tables and the co-simulation's own tables."""
+    """A finished day: the scheduling tables, the co-simulation's own tables, and what the
+    prediction mode told the dispatcher at each trip's first observation (trip_id,
+    predicted_battery_at_start_kwh, predicted_p90_at_start_kwh)."""
 
     day: DayResult
     engine: EngineResult
+    predictions: pd.DataFrame
 
 
 def run_day(engine: Engine, instance: Instance, dispatcher: Dispatcher, *, end_s: float,
@@ -63,6 +67,7 @@ def run_day(engine: Engine, instance: Instance, dispatcher: Dispatcher, *, end_s
 
     if modes is None:
         modes = OnlineModes("paper", engine.route)
+    first: dict[str, tuple] = {}
 
     def prediction(x, now: float) -> tuple[float, float | None, float, float]:
         log = engine.on_trip(x.index)
@@ -74,6 +79,7 @@ def run_day(engine: Engine, instance: Instance, dispatcher: Dispatcher, *, end_s
         if not traction_sensor:  # the measured consumption already holds the auxiliaries
             elapsed = 0.0
         p = modes.predict(log.line_id, est, elapsed, float(aux_w[x.index]))
+        first.setdefault(log.trip_id, (p.energy_trip_j, p.energy_trip_p90_j))
         return p.energy_trip_j, p.energy_trip_p90_j, now + p.time_remaining_s, log.battery_true_j
 
     while engine.time_s < end_s:
@@ -135,4 +141,8 @@ def run_day(engine: Engine, instance: Instance, dispatcher: Dispatcher, *, end_s
             break
     ledger.close(engine.time_s)
     day = ledger.tables(dispatcher.mode, seed, traffic)
-    return DayRun(day, engine.result())
+    preds = pd.DataFrame([(tid, e / 3.6e6, np.nan if p90 is None else p90 / 3.6e6)
+                          for tid, (e, p90) in first.items()],
+                         columns=["trip_id", "predicted_battery_at_start_kwh",
+                                  "predicted_p90_at_start_kwh"])
+    return DayRun(day, engine.result(), preds)

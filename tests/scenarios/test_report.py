@@ -148,3 +148,29 @@ def test_report_bad_input(tmp_path, capsys):
     assert len(err) == 2 and "not a directory" in err[0] and "no finished runs" in err[1]
     with pytest.raises(InputError):
         build_report(tmp_path, "pdf")
+
+
+def test_compare_predictions_pairs_each_variant_with_paper_point_by_seed():
+    from scenarios.report import compare_predictions
+
+    rows = []
+    # cancelled trips per (mode, plan_on) and seed: the paper/point baseline 3, 4, 5
+    cancelled = {("paper", "point"): (3, 4, 5), ("calibrated", "point"): (2, 2, 3),
+                 ("calibrated", "p90"): (0, 1, 0)}
+    for (mode, plan_on), values in cancelled.items():
+        for seed, c in zip((1, 2, 3), values):
+            rows.append(dict(run_id=f"{mode}-{plan_on}-{seed}", mode="dynamic", seed=seed,
+                             prediction_mode=mode, **{"dynamic.plan_on": plan_on},
+                             trips_cancelled=c, charging_cost_eur=100.0 + seed))
+    table = compare_predictions(pd.DataFrame(rows), ["prediction_mode", "dynamic.plan_on"])
+    got = table[table["metric"] == "trips_cancelled"].set_index(["prediction_mode", "plan_on"])
+    assert set(got.index) == {("calibrated", "point"), ("calibrated", "p90")}
+    # differences by seed: (-1, -2, -2) and (-3, -3, -5)
+    assert got.loc[("calibrated", "point"), "diff_mean"] == pytest.approx(-5 / 3)
+    assert got.loc[("calibrated", "p90"), "diff_mean"] == pytest.approx(-11 / 3)
+    assert got.loc[("calibrated", "p90"), "verdict"] == "variant lower (interval excludes 0)"
+    assert int(got.loc[("calibrated", "p90"), "n_pairs"]) == 3
+    cost = table[table["metric"] == "charging_cost_eur"]
+    assert (cost["verdict"] == "no difference in any pair").all()
+    # without prediction_mode on the grid there is nothing to compare
+    assert compare_predictions(pd.DataFrame(rows), ["traffic"]).empty

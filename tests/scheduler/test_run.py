@@ -75,3 +75,30 @@ def test_malformed_scenario_file(tmp_path, capsys):
     assert main(["--scenario", str(bad), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "bad.toml" in err and "seed" in err
+
+
+@pytest.mark.parametrize("mode, plan_on, until", [("calibrated", "p90", "07:00"),
+                                                  ("adaptive", "point", "06:20")])
+def test_the_dispatcher_runs_on_every_prediction_mode(mode, plan_on, until, tmp_path):
+    from scenarios.config import DEFAULT_PATH
+
+    text = DEFAULT_PATH.read_text().replace('prediction_mode = "paper"', f'prediction_mode = "{mode}"')
+    text = text.replace("[dynamic]\n", f'[dynamic]\nplan_on = "{plan_on}"\n')
+    path = tmp_path / "modes.toml"
+    path.write_text(text)
+    assert main(["--scenario", str(path), "--mode", "dynamic", "--until", until,
+                 "--out", str(tmp_path / "out")]) == 0
+    (s,) = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["prediction_mode"] == mode and s["plan_on"] == plan_on
+    trips = pd.read_parquet(tmp_path / "out" / "trips.parquet")
+    served = trips[trips["status"] == "served"]
+    assert served["predicted_battery_at_start_kwh"].notna().all()
+    assert 0 <= s["battery_pe_start_mean_percent"] < 60
+    if mode == "calibrated":
+        # 11 trips until 07:00: the P90 exists once three trips are done, for the later ones
+        with_p90 = served[served["predicted_p90_at_start_kwh"].notna()]
+        assert 1 <= s["p90_trips"] == len(with_p90) < len(served)
+        assert (with_p90["predicted_p90_at_start_kwh"] >= 0.95 * with_p90["predicted_battery_at_start_kwh"]).all()
+        assert 0.0 <= s["p90_coverage_start"] <= 1.0
+    else:
+        assert s["p90_trips"] == 0 and s["p90_coverage_start"] is None
