@@ -9,6 +9,11 @@ timed. Prints JSON: per mode the median and p90 microseconds per update, the rat
 median to the baseline's (``online``), and for modes that re-parameterise, how often they
 did and the median time of an update that re-parameterised.
 
+The learned modes (:data:`LEARNED`, taught four replayed trips with a signal stop and
+slowdowns) are timed as the paper's ECP update plus the mode's on-line lookup
+(``OnlineModes.predict``) every step: ``online+paper`` is the mode machinery's overhead,
+``mode_lookup_median_us`` the difference to the bare update.
+
 To add a mode, append ``(name, factory)`` to :data:`MODES`: ``factory(route, params,
 previous)`` returns the predictor for a trip, ``previous`` being the same bus's predictor of
 its last trip (None on the first).
@@ -35,12 +40,56 @@ from scenarios.plant import Plant, SensorParams, SumoState, draw_fleet  # noqa: 
 
 TARGET_UPDATE_US = 10.0
 
+#: Auxiliary power of the buses in the learned modes' battery-energy prediction [W].
+AUX_W = 10e3
+
+
+class WithMode:
+    """The paper's ECP plus a learned mode (:class:`scenarios.modes.OnlineModes`) applied to
+    every estimate, as a dispatcher reading the prediction every step would."""
+
+    def __init__(self, route, params, modes) -> None:
+        self.ecp = ecp.OnlineECP(route, params)
+        self.modes = modes
+        self.t0 = None
+
+    def update(self, t, *signals):
+        est = self.ecp.update(t, *signals)
+        if self.t0 is None:
+            self.t0 = t
+        self.modes.predict("L", est, t - self.t0, AUX_W)
+        return est
+
+
+def learned_modes(route, mode: str, n_trips: int = 4, seed: int = 7):
+    """An OnlineModes of ``mode`` taught ``n_trips`` replayed drives with two slowdowns and
+    a signal stop each (the models the lookups read are what makes them cost)."""
+    from ecp.replay import replay_trace
+    from scenarios.modes import OnlineModes, TripSeries
+
+    rng = np.random.default_rng(seed)
+    stop = route.is_stop.copy()
+    stop[route.n_points // 2] = True  # a signal the bus stands at and the ECP does not know
+    driven = ecp.Route(route.distance_m, route.speed_limit_mps, route.curvature_per_m, stop,
+                       x_m=route.x_m, y_m=route.y_m, projection=route.projection)
+    online = OnlineModes(mode, lambda line: route)
+    for k in range(n_trips):
+        slow = [Slowdown(float(s), float(s) + 80.0, 3.0) for s in rng.uniform(300.0, 8000.0, 2)]
+        est = replay_trace(route, drive_trace(driven, slowdowns=slow, dwell_s=20.0, seed=seed + k))
+        online.trip_done(TripSeries("L", *(est[c].to_numpy() for c in (
+            "time_s", "distance_m", "speed_mps", "mass_kg", "energy_consumed_j", "energy_trip_j",
+            "time_remaining_s")), AUX_W))
+    return online
+
+
 #: (name, factory(route, params, previous) -> predictor); the first entry is the baseline.
 MODES = [
     ("online", lambda route, params, previous: ecp.OnlineECP(route, params)),
     ("adaptive", lambda route, params, previous: AdaptiveECP(route, params) if previous is None
      else previous.next_trip(route)),
 ]
+#: the learned modes, each the paper ECP plus its lookups every step (models built in main)
+LEARNED = ("paper", "traffic_aware", "dwell_aux", "calibrated")
 
 
 def fleet_signals(route, n_buses: int, n_trips: int, seed: int):
@@ -99,9 +148,14 @@ def main(argv=None) -> int:
     route = paper_like_route()
     params = ecp.BusParams()
     rows, starts, lengths = fleet_signals(route, args.buses, args.trips, args.seed)
+    modes = list(MODES)
+    for mode in LEARNED:
+        taught = learned_modes(route, mode)
+        modes.append((f"online+{mode}",
+                      lambda route, params, previous, taught=taught: WithMode(route, params, taught)))
 
     results = {}
-    for name, factory in MODES:
+    for name, factory in modes:
         times_ns, reparam_ns, reparams = [], [], 0
         for b in range(args.buses):
             first = set(starts[b][1:])
@@ -130,6 +184,9 @@ def main(argv=None) -> int:
                 round(float(np.median(reparam_ns)) / 1e3, 1) if reparam_ns else None,
         }
     base = results[MODES[0][0]]["update_median_us"]
+    for mode in LEARNED:
+        r = results[f"online+{mode}"]
+        r["mode_lookup_median_us"] = round(r["update_median_us"] - base, 2)
     for name, r in results.items():
         r["ratio_to_" + MODES[0][0]] = round(r["update_median_us"] / base, 3)
         r["meets_update_target"] = r["update_median_us"] <= TARGET_UPDATE_US

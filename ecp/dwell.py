@@ -540,12 +540,15 @@ def free_mass_sensitivity_j_per_kg(ecp, index, mass_kg: float, toward_kg=None, s
     against :func:`mass_sensitivity_j_per_kg`: at most 6.1 % off (5.2 % at the 95th
     percentile); the correction it scales is itself a few percent of E_remaining. ``index``
     and ``speed_mps`` may be arrays (one mass for all of them); the other mass is taken on the
-    side of ``toward_kg`` (a scalar), at the nearest :data:`ecp.history.MASS_STEP_KG`.
+    side of ``toward_kg`` (a scalar), at the nearest :data:`ecp.history.MASS_STEP_KG`; the
+    mass itself is taken there too (:func:`sensitivity_mass_kg`), so that a bus whose ECAS
+    weight registers anew every second at a stop reuses one table.
     """
-    m = float(mass_kg)
-    if not (math.isfinite(m) and m > 0):
+    m_in = float(mass_kg)
+    if not (math.isfinite(m_in) and m_in > 0):
         raise InputError(f"free_mass_sensitivity_j_per_kg: mass_kg must be > 0, got {mass_kg!r}")
-    sign = -1.0 if toward_kg is not None and float(toward_kg) < m else 1.0
+    sign = -1.0 if toward_kg is not None and float(toward_kg) < m_in else 1.0
+    m = sensitivity_mass_kg(m_in)
     other = MASS_STEP_KG * round((m + sign * step_kg) / MASS_STEP_KG)
     if other <= 0:
         raise InputError(f"free_mass_sensitivity_j_per_kg: mass_kg - step_kg must stay > 0")
@@ -556,3 +559,9 @@ def free_mass_sensitivity_j_per_kg(ecp, index, mass_kg: float, toward_kg=None, s
         return sens
     v_free = ecp._free_speed[index]
     return sens + 0.5 * ecp.params.effective_mass_factor * (v_free * v_free - np.square(speed_mps))
+
+
+def sensitivity_mass_kg(mass_kg: float) -> float:
+    """The mass at which :func:`free_mass_sensitivity_j_per_kg` tables the sensitivity: the
+    nearest :data:`ecp.history.MASS_STEP_KG` (50 kg change it by about 0.3 %)."""
+    return max(MASS_STEP_KG * round(float(mass_kg) / MASS_STEP_KG), MASS_STEP_KG)

@@ -28,14 +28,16 @@ from __future__ import annotations
 
 import bisect
 from dataclasses import dataclass, field
-from typing import Callable, Optional, Sequence
+from typing import Callable, NamedTuple, Optional, Sequence
 
 import numpy as np
 import pandas as pd
 
-from ecp.dwell import StopHistory, free_mass_sensitivity_j_per_kg, mass_corrected_remaining_j
+from ecp.dwell import (StopHistory, free_mass_sensitivity_j_per_kg, mass_corrected_remaining_j,
+                       sensitivity_mass_kg)
 from ecp.errors import InputError
-from ecp.history import ErrorQuantiles, LineHistory, RemainingScale, traffic_aware_series
+from ecp.history import (MASS_STEP_KG, ErrorQuantiles, LineHistory, RemainingScale,
+                         traffic_aware_series)
 from ecp.online import OnlineECP
 from ecp.route import Route
 
@@ -146,29 +148,55 @@ class LineModel:
         return mass_corrected_remaining_j(remaining_j, m, ahead, sens)
 
     def point_index(self, distance_m):
-        d0 = self.route.distance_m - self.route.distance_m[0]
-        return np.clip(np.searchsorted(d0, distance_m, side="right") - 1, 0, d0.size - 1)
+        return np.clip(np.searchsorted(self._d0, distance_m, side="right") - 1, 0, self._d0.size - 1)
+
+    def __post_init__(self) -> None:
+        self._d0 = self.route.distance_m - self.route.distance_m[0]
+        self._lists: dict = {}  # the on-line path's lookup tables as Python lists, by need
+
+    def _table(self, key, build):
+        hit = self._lists.get(key)
+        if hit is None:
+            hit = self._lists[key] = build()
+        return hit
 
     def predict_one(self, mode: str, distance_m: float, speed_mps: float, mass_kg: float,
-                    consumed_j: float,
-                    paper_trip_j: float, paper_time_s: float) -> tuple[float, float]:
-        """:func:`predict_arrays` for one sample, in a handful of scalar lookups (the on-line
-        path: no arrays built per call)."""
+                    consumed_j: float, paper_trip_j: float, paper_time_s: float) -> tuple[float, float]:
+        """:func:`predict_arrays` for one sample, in a few binary searches on cached Python
+        lists (the on-line path: no arrays built per call, a few microseconds)."""
         e, t = paper_trip_j, paper_time_s
+        x = distance_m
         if mode in ("dwell_aux", "calibrated"):
-            ahead = self.stops.mass_ahead_kg(distance_m, mass_kg)
+            zone, dwell, moment = self._table("stops", lambda: tuple(
+                a.tolist() for a in self.stops._suffix()))
+            j = bisect.bisect_right(zone, x)
+            rest = self.route.length_m - x
+            ahead = mass_kg + moment[j] / rest if rest > 0.0 else mass_kg
             if abs(ahead - mass_kg) > 1.0:
-                sens = float(free_mass_sensitivity_j_per_kg(
-                    self.ecp, int(self.point_index(distance_m)), mass_kg, toward_kg=ahead,
-                    speed_mps=max(speed_mps, 0.0)))
-                e = consumed_j + (e - consumed_j) + sens * (ahead - mass_kg)
-            t = t + self.stops.remaining_dwell_s(distance_m)
+                m = sensitivity_mass_kg(mass_kg)
+                sign = -1.0 if ahead < mass_kg else 1.0
+                sens, kin = self._table(("sens", m, sign), lambda: self._sensitivity_lists(m, sign))
+                d0 = self._table("d0", self._d0.tolist)
+                i = min(max(bisect.bisect_right(d0, x) - 1, 0), len(d0) - 1)
+                v = max(speed_mps, 0.0)
+                half_meff = 0.5 * self.ecp.params.effective_mass_factor
+                e = e + (sens[i] + kin[i] - half_meff * v * v) * (ahead - mass_kg)
+            t = t + dwell[j]
         if mode in ("traffic_aware", "calibrated"):
-            de, dt = self.history.expected_extra(distance_m, mass_kg)
-            e, t = e + de, t + dt
+            m = MASS_STEP_KG * round(mass_kg / MASS_STEP_KG)
+            places, es, ts = self._table(("ta", m), lambda: tuple(
+                np.asarray(a).tolist() for a in self.history.extra(m)))
+            k = bisect.bisect_right(places, x + 0.5 * self.history.bin_m)
+            e, t = e + es[k], t + ts[k]
         if mode == "calibrated" and self.scale is not None:
             e = consumed_j + self.scale.value * (e - consumed_j)
         return e, t
+
+    def _sensitivity_lists(self, mass_kg: float, sign: float):
+        idx = np.arange(self._d0.size)
+        sens = free_mass_sensitivity_j_per_kg(self.ecp, idx, mass_kg, toward_kg=mass_kg + sign)
+        kin = 0.5 * self.ecp.params.effective_mass_factor * self.ecp._free_speed ** 2
+        return sens.tolist(), kin.tolist()
 
 
 @dataclass
@@ -311,9 +339,9 @@ def _with_quantiles(models: Models, mode: str, rows) -> Models:
     return models
 
 
-@dataclass(frozen=True)
-class ModePrediction:
-    """One on-line prediction of a mode for a bus on a trip (battery basis, SI)."""
+class ModePrediction(NamedTuple):
+    """One on-line prediction of a mode for a bus on a trip (battery basis, SI). A NamedTuple:
+    it is built on every call of the on-line path."""
 
     energy_trip_j: float
     energy_trip_p90_j: Optional[float]
@@ -341,6 +369,8 @@ class OnlineModes:
         if self.mode not in MODES:
             raise InputError(f"prediction mode {self.mode!r} unknown (known: {', '.join(MODES)})")
         self._base = "paper" if self.mode in ("paper", "adaptive") else self.mode
+        self._length_m: dict[str, float] = {}
+        self._q_lists: tuple = (None, [], [])
 
     def trip_done(self, rec: TripSeries) -> None:
         model = self.models.lines.get(rec.line_id)
@@ -364,7 +394,13 @@ class OnlineModes:
         q = self.models.quantiles.get((self._base, "battery"))
         p90 = None
         if q is not None:
-            progress = min(max(est.distance_m / self.route_of(line_id).length_m, 0.0), 1.0)
-            b = min(max(bisect.bisect_right(q.edges, progress) - 1, 0), q.high.size - 1)
-            p90 = e_b * (1.0 + float(q.high[b]))
+            length = self._length_m.get(line_id)
+            if length is None:
+                length = self._length_m[line_id] = self.route_of(line_id).length_m
+            progress = min(max(est.distance_m / length, 0.0), 1.0)
+            if self._q_lists[0] is not q:
+                self._q_lists = (q, q.edges.tolist(), q.high.tolist())
+            _, edges, high = self._q_lists
+            b = min(max(bisect.bisect_right(edges, progress) - 1, 0), len(high) - 1)
+            p90 = e_b * (1.0 + high[b])
         return ModePrediction(e_b, p90, t)
