@@ -57,6 +57,20 @@ def _series(owner: str, **arrays) -> list[np.ndarray]:
     return out
 
 
+def _finite_arrays(owner: str, **arrays) -> list[np.ndarray]:
+    """The named inputs as finite float arrays (any shape), or InputError naming one."""
+    out = []
+    for name, value in arrays.items():
+        try:
+            a = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"{owner}.{name}: not numeric") from None
+        if not np.all(np.isfinite(a)):
+            raise InputError(f"{owner}.{name}: contains NaN or infinite values")
+        out.append(a)
+    return out
+
+
 def _finite(owner: str, name: str, value) -> float:
     try:
         x = float(value)
@@ -397,20 +411,13 @@ def battery_trip_energy_j(traction_trip_j, aux_power_w, elapsed_s, remaining_dri
     consumed energy (eq. 14) already holds the auxiliaries so far: pass its E_trip with
     ``elapsed_s = 0``. Scalars or arrays (broadcast).
     """
-    args = {"traction_trip_j": traction_trip_j, "aux_power_w": aux_power_w,
-            "elapsed_s": elapsed_s, "remaining_drive_s": remaining_drive_s,
-            "remaining_extra_s": remaining_extra_s, "remaining_dwell_s": remaining_dwell_s}
-    vals = {}
-    for name, value in args.items():
-        try:
-            a = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise InputError(f"battery_trip_energy_j.{name}: not numeric") from None
-        if not np.all(np.isfinite(a)):
-            raise InputError(f"battery_trip_energy_j.{name}: contains NaN or infinite values")
+    args = dict(traction_trip_j=traction_trip_j, aux_power_w=aux_power_w, elapsed_s=elapsed_s,
+                remaining_drive_s=remaining_drive_s, remaining_extra_s=remaining_extra_s,
+                remaining_dwell_s=remaining_dwell_s)
+    vals = dict(zip(args, _finite_arrays("battery_trip_energy_j", **args)))
+    for name, a in vals.items():
         if name != "traction_trip_j" and np.any(a < 0):
             raise InputError(f"battery_trip_energy_j.{name}: must be >= 0")
-        vals[name] = a
     try:
         out = vals["traction_trip_j"] + vals["aux_power_w"] * (
             vals["elapsed_s"] + vals["remaining_drive_s"] + vals["remaining_extra_s"]
@@ -503,17 +510,9 @@ def mass_corrected_remaining_j(remaining_j, mass_now_kg, mass_ahead_kg, sensitiv
     leg by leg, each leg at its own mass): at most 1.6 % of E_remaining, 0.9 % at the 95th
     percentile, 0.24 % on average, against 8.5 % (2.9 % on average) without the correction.
     """
-    args = {"remaining_j": remaining_j, "mass_now_kg": mass_now_kg, "mass_ahead_kg": mass_ahead_kg,
-            "sensitivity_j_per_kg": sensitivity_j_per_kg}
-    vals = []
-    for name, value in args.items():
-        try:
-            a = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise InputError(f"mass_corrected_remaining_j.{name}: not numeric") from None
-        if not np.all(np.isfinite(a)):
-            raise InputError(f"mass_corrected_remaining_j.{name}: contains NaN or infinite values")
-        vals.append(a)
+    vals = _finite_arrays("mass_corrected_remaining_j", remaining_j=remaining_j,
+                          mass_now_kg=mass_now_kg, mass_ahead_kg=mass_ahead_kg,
+                          sensitivity_j_per_kg=sensitivity_j_per_kg)
     e, m_now, m_ahead, s = vals
     if np.any(m_now <= 0) or np.any(m_ahead <= 0):
         raise InputError("mass_corrected_remaining_j: mass_now_kg and mass_ahead_kg must be > 0")
