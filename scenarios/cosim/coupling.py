@@ -233,6 +233,59 @@ class SumoSession:
             return float("nan")
         return float(np.mean([libsumo.vehicle.getSpeed(v) for v in ids]))
 
+    def edge_mean_speeds(self, edge_ids: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        r"""Probe data of the last step: vehicle-weighted mean speed and vehicle count per edge.
+
+        Parameters
+        ----------
+        edge_ids : edge ids (repeats allowed, e.g. a line's route edges).
+
+        Returns
+        -------
+        speed_mps : (n,) mean speed of the vehicles on each edge [m/s]; NaN where none is.
+        vehicles : (n,) number of vehicles on each edge (int).
+
+        Notes
+        -----
+        Built from the lanes (``lane.getLastStepMeanSpeed`` and ``getLastStepVehicleNumber``):
+
+        .. math:: \bar v_e = \sum_{l \in e} n_l \bar v_l \Big/ \sum_{l \in e} n_l
+
+        not from ``edge.getLastStepMeanSpeed``: SUMO 1.28 returns the lane speed limit for an
+        empty edge and, on a partly occupied multi-lane edge, counts every empty lane as one
+        vehicle at the speed limit (one car at 11.1 m/s beside an empty 13.9 m/s lane reads
+        12.5 m/s), which biases the probe speed towards free flow. Empty edges come back as
+        NaN with count 0 so that no one mistakes the limit for a measurement. Buses on the
+        edge count like any vehicle (a bus standing at a stop reads 0 m/s). It costs two
+        calls per lane (about 0.2 ms for the 482 lanes of the three Adlershof lines): poll it
+        every 30-60 s, not every step.
+        """
+        key = tuple(edge_ids)
+        cache = self.__dict__.setdefault("_edge_lanes", {})  # edge list -> (lane ids, owner)
+        lanes = cache.get(key)
+        if lanes is None:
+            lane_ids, owner = [], []
+            for k, e in enumerate(key):
+                try:
+                    n = libsumo.edge.getLaneNumber(e)
+                except libsumo.TraCIException as exc:
+                    raise SumoError(f"edge_mean_speeds: edge {e!r}: {_first_line(exc)}") from None
+                lane_ids += [f"{e}_{i}" for i in range(n)]
+                owner += [k] * n
+            lanes = (lane_ids, np.asarray(owner, dtype=np.intp))
+            cache[key] = lanes
+        lane_ids, owner = lanes
+        try:
+            n_l = np.array([libsumo.lane.getLastStepVehicleNumber(ln) for ln in lane_ids], float)
+            v_l = np.array([libsumo.lane.getLastStepMeanSpeed(ln) for ln in lane_ids], float)
+        except libsumo.TraCIException as exc:
+            raise SumoError(f"edge_mean_speeds at t={self.time_s:.1f} s: {_first_line(exc)}") from None
+        count = np.bincount(owner, weights=n_l, minlength=len(key))
+        moving = np.bincount(owner, weights=n_l * v_l, minlength=len(key))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            speed = np.where(count > 0, moving / count, np.nan)
+        return speed, count.astype(np.int64)
+
     def vehicle_count(self) -> int:
         return int(libsumo.vehicle.getIDCount())
 
