@@ -84,18 +84,33 @@ def unexpected_stops(route: Route, distance_m, speed_mps, time_s) -> StopEvents:
 
 @dataclass
 class LineHistory:
-    """Where a line's recent trips stood still outside the bus stops, and what that costs.
+    r"""Where a line's recent trips stood still outside the bus stops, and what that costs.
 
     Parameters
     ----------
     route : the line's route (all trips of the history drove it).
     params : the ECP's vehicle model.
     bin_m : width of the places at which stops are counted [m].
+    prior : optional places known before any trip, (route point index, stop probability, mean
+        wait [s]) as :meth:`places` returns them: the signal programs along the line
+        (:func:`sumo_nets.signals.signal_places`).
+    prior_trips : how many trips the prior counts for [-].
+
+    Notes
+    -----
+    With :math:`n` recent trips of which :math:`h_p` stood still at place :math:`p`, and a
+    prior probability :math:`\pi_p` worth :math:`k` trips,
+
+    .. math:: P(\text{stop at } p) = \frac{h_p + k \pi_p}{n + k}
+
+    so the prior alone predicts before the first trip, and the trips take over as they come.
     """
 
     route: Route
     params: BusParams = field(default_factory=BusParams)
     bin_m: float = BIN_M
+    prior: Optional[tuple] = None
+    prior_trips: float = 3.0
     _events: list = field(default_factory=list, repr=False)
     _trips: int = 0
     _cache: dict = field(default_factory=dict, repr=False)
@@ -111,8 +126,10 @@ class LineHistory:
         return self._trips
 
     def places(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(route point index, stop probability, mean wait [s]) of every place stopped at."""
-        if self._trips == 0:
+        """(route point index, stop probability, mean wait [s]) of every place stopped at (or
+        in the prior)."""
+        k = float(self.prior_trips) if self.prior is not None else 0.0
+        if self._trips == 0 and k == 0.0:
             return np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros(0)
         d0 = self.route.distance_m - self.route.distance_m[0]
         n_bins = int(np.ceil(d0[-1] / self.bin_m)) + 1
@@ -120,17 +137,29 @@ class LineHistory:
         wait = np.zeros(n_bins)
         count = np.zeros(n_bins)
         where = np.zeros(n_bins)
-        for k, ev in enumerate(self._events):
+        for j, ev in enumerate(self._events):
             b = np.minimum((ev.distance_m / self.bin_m).astype(np.intp), n_bins - 1)
-            hit[k, b] = True
+            hit[j, b] = True
             np.add.at(wait, b, ev.duration_s)
             np.add.at(count, b, 1.0)
             np.add.at(where, b, ev.distance_m)
-        bins = np.flatnonzero(count > 0)
-        prob = hit[:, bins].mean(axis=0)
-        at = where[bins] / count[bins]
+        hits = hit.sum(axis=0).astype(float)
+        weight = np.zeros(n_bins)  # the prior's expected stops per bin, as pseudo-counts
+        if k > 0.0:
+            pts, p, w = (np.asarray(a) for a in self.prior)
+            b = np.minimum((d0[pts] / self.bin_m).astype(np.intp), n_bins - 1)
+            raw = np.zeros(n_bins)
+            np.add.at(raw, b, p)
+            # two stop lines in one place (a joined junction): one stop there at most
+            share = k * p * np.minimum(raw[b], 1.0) / np.maximum(raw[b], 1e-12)
+            np.add.at(weight, b, share)
+            np.add.at(wait, b, share * w)
+            np.add.at(where, b, share * d0[pts])
+        bins = np.flatnonzero((count > 0) | (weight > 0))
+        prob = (hits[bins] + weight[bins]) / (self._trips + k)
+        at = where[bins] / (count[bins] + weight[bins])
         point = np.clip(np.searchsorted(d0, at), 1, d0.size - 2)
-        return point, prob, wait[bins] / count[bins]
+        return point, prob, wait[bins] / (count[bins] + weight[bins])
 
     def extra(self, mass_kg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(place distances [m], suffix sums of expected extra energy [J] and time [s]).
@@ -252,7 +281,7 @@ def traffic_aware_series(history: Optional[LineHistory], distance_m, mass_kg, en
     m = np.asarray(mass_kg, float)
     e = np.asarray(energy_trip_j, float).copy()
     t = None if time_remaining_s is None else np.asarray(time_remaining_s, float).copy()
-    if history is None or history.n_trips == 0:
+    if history is None or (history.n_trips == 0 and history.prior is None):
         return e, t
     m = MASS_STEP_KG * np.round(m / MASS_STEP_KG)
     for mass in np.unique(m):  # the processed mass changes at stops only: a handful of values

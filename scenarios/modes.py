@@ -214,15 +214,23 @@ class Models:
         return None if q is None else q.interval(energy_j, progress)
 
 
-def fit_lines(route_of: Callable[[str], Route], trips: Sequence[TripSeries]) -> dict[str, LineModel]:
-    """Per line: unexpected-stop history, bus-stop dwell and load history, remaining scale."""
-    by_line: dict[str, list[TripSeries]] = {}
+#: (line) -> the signal-program places of the line (``sumo_nets.signals.signal_places``) or None
+PriorOf = Callable[[str], Optional[tuple]]
+
+
+def fit_lines(route_of: Callable[[str], Route], trips: Sequence[TripSeries],
+              prior_of: Optional[PriorOf] = None, lines: Sequence[str] = ()) -> dict[str, LineModel]:
+    """Per line: unexpected-stop history (on the signal-program prior from ``prior_of``, if
+    given), bus-stop dwell and load history, remaining scale. ``lines`` adds lines without
+    trips (their models are the prior alone)."""
+    by_line: dict[str, list[TripSeries]] = {line: [] for line in lines}
     for rec in trips:
         by_line.setdefault(rec.line_id, []).append(rec)
     out = {}
     for line, recs in by_line.items():
         route = route_of(line)
-        hist, stops = LineHistory(route), StopHistory(route)
+        prior = prior_of(line) if prior_of is not None else None
+        hist, stops = LineHistory(route, prior=prior), StopHistory(route)
         for r in recs:
             hist.add_trip(r.distance_m, r.speed_mps, r.time_s)
             stops.add_trip(r.distance_m, r.speed_mps, r.time_s, r.mass_kg)
@@ -305,19 +313,19 @@ INTERVAL_MODES = ("paper", "calibrated")
 
 
 def fit(route_of: Callable[[str], Route], trips: Sequence[TripSeries],
-        interval_modes: Sequence[str] = INTERVAL_MODES) -> Models:
+        interval_modes: Sequence[str] = INTERVAL_MODES, prior_of: Optional[PriorOf] = None) -> Models:
     """Fit the line models on all ``trips``; calibrate the intervals cross-fitted by group.
 
     The residual of a trip is taken with models fitted on the other groups' trips only (its
     own day never teaches the model it is scored with): in-sample residuals are too small and
     the interval would under-cover new trips.
     """
-    lines = fit_lines(route_of, trips)
+    lines = fit_lines(route_of, trips, prior_of)
     groups = sorted({r.group for r in trips})
     rows: dict[str, list] = {m: [] for m in interval_modes}
     if len(groups) >= 2:
         for grp in groups:
-            other = fit_lines(route_of, [r for r in trips if r.group != grp])
+            other = fit_lines(route_of, [r for r in trips if r.group != grp], prior_of)
             for r in trips:
                 if r.group == grp and r.line_id in other:
                     for m in interval_modes:
@@ -356,11 +364,13 @@ class OnlineModes:
     (prequential, out of sample), then taught to its line's models. Every mode gets an
     interval once :data:`MIN_INTERVAL_TRIPS` trips are scored; before that, none.
     In the ``adaptive`` mode the bus's own ECP is the adaptive one, so its estimates are used
-    as they come.
+    as they come. With ``prior_of`` (the lines' signal programs), the learned modes predict from
+    that prior before a line's first completed trip of the day.
     """
 
     mode: str
     route_of: Callable[[str], Route]
+    prior_of: Optional[PriorOf] = None
     trips: list = field(default_factory=list)
     models: Models = field(default_factory=lambda: Models({}))
     _rows: list = field(default_factory=list)
@@ -380,11 +390,16 @@ class OnlineModes:
         if self._base != "paper":
             self.trips.append(rec)
             self.models.lines.update(fit_lines(self.route_of, [r for r in self.trips
-                                                               if r.line_id == rec.line_id]))
+                                                               if r.line_id == rec.line_id],
+                                               self.prior_of))
 
     def predict(self, line_id: str, est, elapsed_s: float, aux_power_w: float) -> ModePrediction:
         """From the bus's current ECP estimate (an :class:`ecp.online.ECPEstimate`)."""
         model = self.models.lines.get(line_id)
+        if model is None and self.prior_of is not None and self._base != "paper":
+            # before the line's first trip of the day: the signal programs alone
+            model = self.models.lines[line_id] = fit_lines(self.route_of, [], self.prior_of,
+                                                           [line_id])[line_id]
         if model is None or self._base == "paper":
             e, t = est.energy_trip_j, est.time_remaining_s
         else:

@@ -96,3 +96,22 @@ def test_conformal_p90_covers_new_trips():
     assert np.mean(covered) >= 0.89
     with pytest.raises(ecp.InputError, match="at least 3 trips"):
         ErrorQuantiles.calibrate([trip()])
+
+
+def test_a_prior_predicts_before_the_first_trip_and_the_trips_take_over():
+    route = straight()
+    prior = (np.array([50]), np.array([0.5]), np.array([10.0]))  # a signal at 500 m
+    hist = LineHistory(route, P, prior=prior, prior_trips=3.0)
+    point, prob, wait = hist.places()
+    assert list(point) == [50] and prob[0] == pytest.approx(0.5) and wait[0] == pytest.approx(10.0)
+    assert hist.expected_extra(0.0, 15000.0)[0] > 0  # the cold start already expects a stop
+    for _ in range(3):
+        hist.add_trip(*trace_with_standstill([500.0]))  # every trip stands there 20 s
+    point, prob, wait = hist.places()
+    assert list(point) == [50]
+    assert prob[0] == pytest.approx((3 + 3 * 0.5) / (3 + 3))
+    assert wait[0] == pytest.approx((3 * 20.0 + 1.5 * 10.0) / 4.5)
+    # two stop lines in one place count as one stop at most
+    twin = (np.array([48, 49]), np.array([0.8, 0.8]), np.array([10.0, 10.0]))  # 480, 490 m
+    point, prob, _ = LineHistory(route, P, prior=twin).places()
+    assert len(point) == 1 and prob[0] == pytest.approx(1.0)
