@@ -248,6 +248,7 @@ class ScenarioMeta:
     step_length_s: float = rule(1.0, lo=0.1, hi=5.0)
     observe_interval_s: float = rule(10.0, lo=0.1, hi=3600.0)
     prediction_mode: str = rule("paper", choices=PREDICTION_MODES)
+    signal_prior: bool = rule(True)  #: the learned modes start from the lines' signal programs
     ambient_temperature_c: float = rule(18.0, lo=-50.0, hi=60.0)
 
     def __post_init__(self) -> None:

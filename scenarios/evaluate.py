@@ -2,7 +2,8 @@
 
     python -m scenarios.evaluate [--network adlershof] [--lines X1,X2,X3]
         [--levels none,light,medium,heavy] [--seeds 3] [--start 07:00] [--window-min 30]
-        [--headway-min 10] [--history-seeds 4] [--ambient-c 0] [--workers N] [--out DIR]
+        [--headway-min 10] [--history-seeds 4] [--history-level LEVEL] [--ambient-c 0]
+        [--no-signal-prior] [--workers N] [--out DIR]
 
 Every run starts the lines' round trips every ``headway`` for ``window`` minutes in the
 morning peak, one fresh bus per trip, in the named background traffic, and records every
@@ -34,9 +35,14 @@ import pandas as pd
 from ecp.errors import InputError
 from ecp.metrics import wape_at_points_percent
 from scenarios.modes import (ADAPTIVE_COLUMNS, INTERVAL_MODES, MODES, TRACE_COLUMNS, TripSeries,
-                             battery_j, fit, series)
+                             battery_j, fit, fit_lines, series, signal_prior_of)
 
 PAPER_WAPE_PERCENT = 3.1
+#: how often the live probe speeds of the lines' edges are polled [s]
+PROBE_EVERY_S = 30.0
+#: variants evaluated beside the modes: traffic_aware from the signal programs alone (before
+#: any trip), and traffic_aware / calibrated plus the live congestion delay (probe speeds)
+VARIANTS = ("signals_only", "traffic_aware_live", "calibrated_live")
 LEVELS = ("none", "light", "medium", "heavy")
 
 
@@ -81,7 +87,8 @@ def run_one(spec: RunSpec) -> dict:
     setup = EngineSetup(built, len(departures), spec.seed, spec.level, spec.start_s - 600.0,
                         spec.start_s + spec.window_s + 3600.0,
                         spec.out / "work" / spec.name, trace_every_s=1.0,
-                        ambient_temperature_c=spec.ambient_temperature_c, shadow_adaptive=True)
+                        ambient_temperature_c=spec.ambient_temperature_c, shadow_adaptive=True,
+                        probe_every_s=PROBE_EVERY_S)
     routes = {}
     with Engine(setup) as eng:
         for line in spec.lines:
@@ -97,7 +104,7 @@ def run_one(spec: RunSpec) -> dict:
                 break
         res = eng.result()
     trips = res.trips.assign(teleports_run=res.teleports, collisions_run=res.collisions)
-    return dict(trips=trips, samples=res.samples, trace=res.trace,
+    return dict(trips=trips, samples=res.samples, trace=res.trace, probe=res.probe,
                 points={ln: r.distance_m - r.distance_m[0] for ln, r in routes.items()})
 
 
@@ -132,7 +139,7 @@ def summarize(trips: pd.DataFrame) -> pd.DataFrame:
         g = ok[ok["traffic"] == level]
         row = dict(traffic=level, trips=len(g), seeds=g["seed"].nunique())
         for basis in ("", "battery_"):
-            for mode in MODES:
+            for mode in MODES + VARIANTS:
                 col = "wape_percent" if (mode, basis) == ("paper", "") else f"wape_{basis}{mode}_percent"
                 if col in g and g[col].notna().any():
                     row[f"wape_{basis}{mode}_mean_percent"] = g[col].mean()
@@ -156,11 +163,17 @@ def summarize(trips: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _with_modes(trips: pd.DataFrame, history: pd.DataFrame, specs, out: Path) -> pd.DataFrame:
+def _with_modes(trips: pd.DataFrame, history: pd.DataFrame, specs, out: Path,
+                signal_prior: bool = True, history_level: str | None = None) -> pd.DataFrame:
     """Each evaluated trip's WAPE and PE at departure in every mode, on the traction and the
-    battery basis, learned per level from the history runs' trips; and the calibrated
-    P10/P90's coverage."""
+    battery basis, learned per level from the history runs' trips (on the signal programs'
+    prior, unless ``signal_prior`` is False); the calibrated P10/P90's coverage; and the
+    ``signals_only`` variant: ``traffic_aware`` from the signal programs alone, before any trip;
+    and the ``*_live`` variants with the live congestion delay from the probe speeds against
+    the history runs' (:mod:`scenarios.live_traffic`). ``history_level``: learn every level
+    from the history runs of that one level (an ordinary day) instead of its own."""
     from scenarios.cosim.engine import line_route_cached
+    from sumo_nets.build import build_network
 
     if history.empty:
         return trips
@@ -171,8 +184,13 @@ def _with_modes(trips: pd.DataFrame, history: pd.DataFrame, specs, out: Path) ->
         cols.setdefault(name, np.full(len(trips), np.nan))[i] = value
 
     route_of = lambda line: line_route_cached(network, line)  # noqa: E731
+    built = build_network(network)
+    signals = signal_prior_of(built, route_of)
+    prior_of = signals if signal_prior else None
+    cold = fit_lines(route_of, [], signals, sorted(set(trips["line_id"])))
     for level in trips["traffic"].unique():
-        h = history[(history["traffic"] == level) & history["finished"]]
+        hl = history_level or level
+        h = history[(history["traffic"] == hl) & history["finished"]]
         recs = []
         for run in h["run"].unique():
             path = out / "runs" / f"{run}.trace.parquet"
@@ -183,13 +201,17 @@ def _with_modes(trips: pd.DataFrame, history: pd.DataFrame, specs, out: Path) ->
                          for tid, g in trace.groupby("trip_id", sort=False) if tid in done]
         if not recs:
             continue
-        models = fit(route_of, recs)
+        models = fit(route_of, recs, prior_of=prior_of)
+        live = _live_traffic(built, route_of, out, h, recs)
         for run in trips.loc[trips["traffic"] == level, "run"].unique():
             path = out / "runs" / f"{run}.trace.parquet"
             if not path.exists():
                 continue
             trace = pd.read_parquet(path)
             by_trip = dict(tuple(trace.groupby("trip_id", sort=False)))
+            probe_path = out / "runs" / f"{run}.probe.parquet"
+            replayed = (live.replay(pd.read_parquet(probe_path))
+                        if live is not None and probe_path.exists() else None)
             for i in np.flatnonzero(((trips["run"] == run) & trips["finished"]).to_numpy()):
                 row = trips.iloc[i]
                 g = by_trip.get(row["trip_id"])
@@ -202,12 +224,20 @@ def _with_modes(trips: pd.DataFrame, history: pd.DataFrame, specs, out: Path) ->
                 d = g["distance_true_m"].to_numpy()
                 finals = {"traction": rec.final_traction_j, "battery": rec.final_battery_j}
                 put("aux_power_kw", i, rec.aux_power_w / 1e3)
-                for mode in MODES:
+                for mode in MODES + VARIANTS:
                     if mode == "adaptive" and rec.energy_trip_adaptive_j is None:
                         continue
-                    if mode != "paper" and model is None:
+                    if mode not in ("paper", "signals_only") and model is None:
                         continue
-                    e, t = series(rec, mode, model)
+                    if mode.endswith("_live") and replayed is None:
+                        continue
+                    if mode == "signals_only":
+                        e, t = series(rec, "traffic_aware", cold[rec.line_id])
+                    elif mode.endswith("_live"):
+                        e, t = series(rec, mode.removesuffix("_live"), model)
+                        t = t + replayed.delay_series(rec.line_id, rec.distance_m, rec.time_s)
+                    else:
+                        e, t = series(rec, mode, model)
                     for basis, pred in (("traction", e),
                                         ("battery", battery_j(rec.elapsed_s, rec.aux_power_w, e, t))):
                         tag = mode if basis == "traction" else f"battery_{mode}"
@@ -235,6 +265,29 @@ def _with_modes(trips: pd.DataFrame, history: pd.DataFrame, specs, out: Path) ->
         cols.setdefault("n_calibration_trips", np.full(len(trips), np.nan))[
             (trips["traffic"] == level).to_numpy()] = models.n_calibration
     return trips.assign(**cols)
+
+
+def _live_traffic(built, route_of, out: Path, history: pd.DataFrame, recs):
+    """The live-delay model of a level: usual probe speeds from its history runs' polls, usual
+    bus times per edge from their trips; None without recorded polls."""
+    from scenarios.live_traffic import LiveTraffic, line_edges_of, usual_bus_times_s, usual_speeds_mps
+
+    polls = [pd.read_parquet(p) for run in history["run"].unique()
+             if (p := out / "runs" / f"{run}.probe.parquet").exists()]
+    if not polls:
+        return None
+    probe = pd.concat(polls, ignore_index=True)
+    edges = tuple(dict.fromkeys(probe["edge_id"]))
+    lines = line_edges_of(built, route_of, edges)
+    usual_t = {}
+    for ln, le in lines.items():
+        mine = [(r.distance_m, r.time_s) for r in recs if r.line_id == ln]
+        if mine:
+            try:
+                usual_t[ln] = usual_bus_times_s(le, mine)
+            except InputError:
+                pass
+    return LiveTraffic(edges, lines, usual_speeds_mps(probe, edges), usual_t)
 
 
 def _plots(out: Path, table: pd.DataFrame, examples: dict) -> None:
@@ -298,6 +351,12 @@ def main(argv=None) -> int:
     ap.add_argument("--headway-min", type=float, default=10.0)
     ap.add_argument("--ambient-c", type=float, default=0.0,
                     help="ambient temperature [C]: sets the buses' HVAC power (default 0: winter)")
+    ap.add_argument("--history-level", default=None, choices=LEVELS,
+                    help="learn every level from history runs at this one level (an ordinary "
+                         "day) instead of the level's own")
+    ap.add_argument("--no-signal-prior", action="store_true",
+                    help="learn the traffic-aware stops from the history trips alone, without the "
+                         "signal programs as a prior")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", type=Path, default=Path("out/evaluate"))
     args = ap.parse_args(argv)
@@ -325,9 +384,10 @@ def main(argv=None) -> int:
         specs = [RunSpec(args.network, lines, lv, s, start, args.window_min * 60,
                          args.headway_min * 60, args.out, **common)
                  for lv in levels for s in range(1, args.seeds + 1)]
+        history_levels = [args.history_level] if args.history_level else levels
         specs += [RunSpec(args.network, lines, lv, 100 + s, start, args.window_min * 60,
                           args.headway_min * 60, args.out, history=True, **common)
-                  for lv in levels for s in range(1, args.history_seeds + 1)]
+                  for lv in history_levels for s in range(1, args.history_seeds + 1)]
         return _run(specs, args)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -358,6 +418,8 @@ def _run(specs, args) -> int:
             if not r["trace"].empty:
                 keep = list(TRACE_COLUMNS) + [c for c in ADAPTIVE_COLUMNS if c in r["trace"]]
                 _save_atomic(r["trace"][keep], out / "runs" / f"{spec.name}.trace.parquet")
+            if not r["probe"].empty:
+                _save_atomic(r["probe"], out / "runs" / f"{spec.name}.probe.parquet")
             _save_atomic(trips, out / "runs" / f"{spec.name}.parquet")
             np.savez_compressed(out / "runs" / f"{spec.name}.samples.npz", **{
                 f"{tid}|{k}": v for tid, smp in r["samples"].items() for k, v in smp.items()})
@@ -372,7 +434,8 @@ def _run(specs, args) -> int:
     history = trips[trips["history_run"]]
     trips = trips[~trips["history_run"]].reset_index(drop=True)
     trips = _with_baseline(trips, specs, out)
-    trips = _with_modes(trips, history, specs, out)
+    trips = _with_modes(trips, history, specs, out, signal_prior=not args.no_signal_prior,
+                        history_level=args.history_level)
     _save_atomic(trips, out / "trips.parquet")
     table = summarize(trips)
     table.to_csv(out / "wape_by_level.csv", index=False)

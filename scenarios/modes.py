@@ -218,6 +218,20 @@ class Models:
 PriorOf = Callable[[str], Optional[tuple]]
 
 
+def signal_prior_of(built, route_of: Callable[[str], Route]) -> PriorOf:
+    """The lines' signal programs as the stop prior (:func:`sumo_nets.signals.signal_places`)."""
+    from sumo_nets.signals import line_signals, signal_places
+
+    cache: dict[str, tuple] = {}
+
+    def prior_of(line: str) -> tuple:
+        if line not in cache:
+            cache[line] = signal_places(line_signals(built, line), route_of(line))
+        return cache[line]
+
+    return prior_of
+
+
 def fit_lines(route_of: Callable[[str], Route], trips: Sequence[TripSeries],
               prior_of: Optional[PriorOf] = None, lines: Sequence[str] = ()) -> dict[str, LineModel]:
     """Per line: unexpected-stop history (on the signal-program prior from ``prior_of``, if

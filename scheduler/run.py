@@ -100,7 +100,7 @@ def run_mode(mode, scenario, built, instance, plan, out: Path):
 
     from scenarios.cosim.engine import Engine, EngineSetup
     from scenarios.cosim.executor import run_day
-    from scenarios.modes import OnlineModes
+    from scenarios.modes import OnlineModes, signal_prior_of
     from scheduler.dynamic import DynamicDispatcher
     from scheduler.static_dispatch import StaticDispatcher
 
@@ -131,7 +131,9 @@ def run_mode(mode, scenario, built, instance, plan, out: Path):
                 bar.update(done - bar.n)
         run = run_day(engine, instance, dispatcher, end_s=end, seed=meta.seed,
                       observe_interval_s=meta.observe_interval_s, traffic=meta.traffic,
-                      progress=progress, modes=OnlineModes(meta.prediction_mode, engine.route))
+                      progress=progress, modes=OnlineModes(
+                          meta.prediction_mode, engine.route,
+                          signal_prior_of(built, engine.route) if meta.signal_prior else None))
     wall = time.perf_counter() - t0
     day, eng = run.day, run.engine
     per_trip = day.per_trip.drop(columns=["wape_percent"])

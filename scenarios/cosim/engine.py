@@ -72,6 +72,8 @@ class EngineSetup:
     ecp_mode: str = "paper"
     #: also run an adaptive ECP beside each bus's paper ECP, on the same signals, and record it
     shadow_adaptive: bool = False
+    #: poll the live mean speeds on the lines' edges (probe data) this often [s]; 0: never
+    probe_every_s: float = 0.0
 
     def __post_init__(self) -> None:
         if self.ecp_mode not in ("paper", "adaptive"):
@@ -84,6 +86,8 @@ class EngineSetup:
             raise InputError(f"EngineSetup: end_s ({self.end_s}) must be after begin_s ({self.begin_s})")
         if not 0.05 <= self.step_length_s <= 5.0:
             raise InputError(f"EngineSetup.step_length_s: must be in [0.05, 5], got {self.step_length_s}")
+        if not (math.isfinite(self.probe_every_s) and self.probe_every_s >= 0.0):
+            raise InputError(f"EngineSetup.probe_every_s: must be >= 0, got {self.probe_every_s!r}")
         if not 0.0 <= self.initial_soc <= 1.0:
             raise InputError(f"EngineSetup.initial_soc: must be in [0, 1], got {self.initial_soc}")
 
@@ -98,6 +102,8 @@ class EngineResult:
     teleports: int
     collisions: int
     samples: dict = field(default_factory=dict)  #: trip_id -> prediction series
+    #: live probe data of the lines' edges: time_s, edge_id, speed_mps (NaN: no vehicle), vehicles
+    probe: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
 class Engine:
@@ -143,6 +149,10 @@ class Engine:
         self.teleports = 0
         self.collisions = 0
         self.last_truth = None
+        # probe data: the distinct edges of all lines, polled together
+        self.probe_edges = tuple(dict.fromkeys(e for ln in built.lines for e in ln.edges))
+        self._probe_rows: list[tuple] = []
+        self._next_probe = setup.begin_s
 
     # ------------------------------------------------------------------ lines
     def route(self, line_id: str):
@@ -247,6 +257,10 @@ class Engine:
             log.add(t, d, log.ecp.update(t, lon, lat, v, u, i, m, still, kneel, pedal), e_trac, e_bat)
             if log.shadow is not None:
                 log.add_shadow(log.shadow.update(t, lon, lat, v, u, i, m, still, kneel, pedal))
+        if self.setup.probe_every_s > 0 and t >= self._next_probe:
+            v_mps, count = self.sumo.edge_mean_speeds(self.probe_edges)
+            self._probe_rows.append((t, v_mps, count))
+            self._next_probe = t + self.setup.probe_every_s
         if self.setup.trace_every_s > 0 and t >= self._next_trace and len(idx):
             self._record(t, idx, states, dist_true, truth)
             self._next_trace = t + self.setup.trace_every_s
@@ -292,8 +306,13 @@ class Engine:
     def result(self) -> EngineResult:
         trace = (pd.DataFrame({k: np.concatenate([r[k] for r in self._trace]) for k in self._trace[0]})
                  if self._trace else pd.DataFrame())
+        probe = pd.DataFrame({
+            "time_s": np.repeat([r[0] for r in self._probe_rows], len(self.probe_edges)),
+            "edge_id": np.tile(np.array(self.probe_edges, dtype=object), len(self._probe_rows)),
+            "speed_mps": np.concatenate([r[1] for r in self._probe_rows]) if self._probe_rows else [],
+            "vehicles": np.concatenate([r[2] for r in self._probe_rows]) if self._probe_rows else []})
         return EngineResult(pd.DataFrame(self._trip_rows), trace, self.plant.stop_log(),
-                            self.teleports, self.collisions, dict(self._samples))
+                            self.teleports, self.collisions, dict(self._samples), probe)
 
     def samples(self, trip_id: str) -> dict:
         """The per-step series of a finished trip (see :meth:`TripLog.samples`)."""

@@ -21,7 +21,8 @@ def test_evaluate_writes_the_table_and_resumes(tmp_path, capsys):
     assert row["aux_power_mean_kw"] > 5  # 0 C: the heating runs
     assert row["paper_wape_percent"] == 3.1
     for name in ("trips.parquet", "wape_by_level.png", "fig6_none.png", "fig7_none.png",
-                 "runs/none-s1.parquet", "runs/none-h103.parquet", "runs/none-s1.trace.parquet"):
+                 "runs/none-s1.parquet", "runs/none-h103.parquet", "runs/none-s1.trace.parquet",
+                 "runs/none-s1.probe.parquet"):
         assert (tmp_path / name).stat().st_size > 0
     trips = pd.read_parquet(tmp_path / "trips.parquet")
     assert {"wape_percent", "pe_start_percent", "energy_per_km_kwh", "traffic", "seed",
@@ -29,6 +30,11 @@ def test_evaluate_writes_the_table_and_resumes(tmp_path, capsys):
             "wape_calibrated_percent"} <= set(trips.columns)
     assert len(trips) == 1  # the history runs (seeds 101-103) teach, they are not evaluated
     assert trips["wape_calibrated_percent"].notna().all()
+    for variant in ("signals_only", "traffic_aware_live", "calibrated_live"):
+        assert trips[f"wape_battery_{variant}_percent"].notna().all(), variant
+    probe = pd.read_parquet(tmp_path / "runs/none-s1.probe.parquet")
+    assert {"time_s", "edge_id", "speed_mps", "vehicles"} <= set(probe.columns)
+    assert probe["time_s"].nunique() >= 10  # every 30 s of the run
     # three history trips, each scored by models of the other two runs: an interval at last
     assert int(trips["n_calibration_trips"].iloc[0]) == 3
     assert trips["p90_start_kwh"].iloc[0] > 0 and trips["p90_covers_start"].notna().all()
