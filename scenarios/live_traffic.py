@@ -73,6 +73,8 @@ class LiveTraffic:
                  usual_bus_time_s: Mapping[str, np.ndarray], min_weight: float = MIN_WEIGHT) -> None:
         self.probe_edges = tuple(probe_edges)
         self.lines = dict(lines)
+        self._usual_mps = usual_mps
+        self._usual_bus_time_s = dict(usual_bus_time_s)
         self.speeds = ProbeSpeeds(len(self.probe_edges), usual_mps=usual_mps)
         self.min_weight = float(min_weight)
         self.delays = {ln: CongestionDelay(e.start_m, e.length_m, usual_bus_time_s[ln])
@@ -91,7 +93,12 @@ class LiveTraffic:
         return 0.0 if cd is None else cd.delay_s(distance_m)
 
     def replay(self, probe: pd.DataFrame) -> "ReplayedDelays":
-        """Feed a run's recorded polls in time order; keep each poll's ratios per line."""
+        """A run's recorded polls, fed in time order to a fresh copy (this one is left as it
+        is); each poll's ratios per line."""
+        return LiveTraffic(self.probe_edges, self.lines, self._usual_mps, self._usual_bus_time_s,
+                           self.min_weight)._replay(probe)
+
+    def _replay(self, probe: pd.DataFrame) -> "ReplayedDelays":
         polls = probe.sort_values("time_s", kind="stable")
         pos = {e: k for k, e in enumerate(self.probe_edges)}
         times, ratios = [], {ln: [] for ln in self.delays}

@@ -4,7 +4,9 @@ records of a trip (a :class:`TripSeries`).
 
 * ``paper``: the seed paper's on-line ECP.
 * ``traffic_aware``: plus the expected extra energy and time of the unexpected stops (signals,
-  queues) that the line's recent trips made at the places still ahead.
+  queues) that the line's recent trips made at the places still ahead, on the signal programs
+  as a prior (so that it predicts before the first trip). The live probe speeds' congestion
+  delay (:mod:`scenarios.live_traffic`) is evaluated as a variant on top.
 * ``adaptive``: the ECP with rolling resistance, mass, driver limits and regeneration limit
   estimated on-line from the bus's own U I (:class:`ecp.adaptive.AdaptiveECP`, run in the
   co-simulation beside the paper's).

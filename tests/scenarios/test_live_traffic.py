@@ -30,6 +30,9 @@ def test_a_slow_edge_ahead_delays_the_bus_until_it_has_passed_it():
     # ratio 2 on b: 30 s x (2 - 1) ahead at 0 m, half of it at 150 m, none past b; before the
     # first poll there is no live data
     np.testing.assert_allclose(d, [30.0, 15.0, 0.0, 0.0], atol=1e-9)
+    # on-line, poll by poll, the same
+    assert live.delay_s("L", 0.0) == 0.0  # a replay leaves the live object as it was
+    live.update(100.0, np.array([2.0, 5.0, 1.0]), np.array([1, 3, 1]))
     assert live.delay_s("L", 0.0) == pytest.approx(30.0)
     assert live.delay_s("unknown line", 0.0) == 0.0
 
@@ -41,3 +44,11 @@ def test_usual_bus_times_take_the_median_and_refuse_trips_that_do_not_cover_the_
     np.testing.assert_allclose(usual_bus_times_s(LINE, trips), [20.0, 20.0, 20.0])
     with pytest.raises(InputError, match="no recent trip covers the route"):
         usual_bus_times_s(LINE, [(np.array([0.0, 100.0]), np.array([0.0, 10.0]))])
+
+
+def test_replays_of_two_runs_do_not_share_state():
+    live = LiveTraffic(EDGES, {"L": LINE}, np.array([10.0, 10.0, 10.0]), {"L": np.array([20.0, 30.0, 40.0])})
+    first = live.replay(polls([(500, "b", 5.0, 3)]))
+    second = live.replay(polls([(100, "b", 10.0, 3)]))  # an earlier clock: another run
+    assert first.delay_series("L", [0.0], [500.0])[0] == pytest.approx(30.0)
+    assert second.delay_series("L", [0.0], [100.0])[0] == pytest.approx(0.0)
