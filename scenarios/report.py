@@ -130,6 +130,7 @@ def compare_modes(summary: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
 PREDICTION_AXES = ("prediction_mode", "dynamic.plan_on")
 #: extra per-run metrics of the prediction comparison (lower is better, as in METRICS)
 PREDICTION_METRICS = {**METRICS, "bus_minutes_below_reserve": "bus-minutes below the reserve SOC",
+                      "spares_used": "spare buses called in",
                       "battery_pe_start_mean_percent": "|error| of the dispatcher's energy at start [%]"}
 
 
