@@ -249,6 +249,8 @@ class ScenarioMeta:
     observe_interval_s: float = rule(10.0, lo=0.1, hi=3600.0)
     prediction_mode: str = rule("paper", choices=PREDICTION_MODES)
     signal_prior: bool = rule(True)  #: the learned modes start from the lines' signal programs
+    #: poll live probe speeds; the traffic-aware modes add the congestion delay ahead
+    probe_speeds: bool = rule(False)
     ambient_temperature_c: float = rule(18.0, lo=-50.0, hi=60.0)
 
     def __post_init__(self) -> None:

@@ -80,6 +80,14 @@ class LiveTraffic:
         self.delays = {ln: CongestionDelay(e.start_m, e.length_m, usual_bus_time_s[ln])
                        for ln, e in self.lines.items() if ln in usual_bus_time_s}
 
+    def set_usual_bus_times(self, line_id: str, usual_bus_time_s) -> None:
+        """The line's usual time per route edge [s] (learned anew as its trips complete)."""
+        e = self.lines[line_id]
+        self._usual_bus_time_s[line_id] = np.asarray(usual_bus_time_s, float)
+        self.delays[line_id] = CongestionDelay(e.start_m, e.length_m, usual_bus_time_s)
+        if self.speeds.time_s is not None:
+            self.delays[line_id].set_ratio(self.speeds.ratio(self.min_weight)[e.index])
+
     def update(self, time_s: float, speed_mps, vehicles) -> None:
         """One poll of every probe edge; the lines' delays follow."""
         self.speeds.update(time_s, speed_mps, vehicles)

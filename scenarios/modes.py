@@ -381,12 +381,17 @@ class OnlineModes:
     interval once :data:`MIN_INTERVAL_TRIPS` trips are scored; before that, none.
     In the ``adaptive`` mode the bus's own ECP is the adaptive one, so its estimates are used
     as they come. With ``prior_of`` (the lines' signal programs), the learned modes predict from
-    that prior before a line's first completed trip of the day.
+    that prior before a line's first completed trip of the day. With ``live``, the traffic-aware
+    modes add the live congestion delay to the remaining time; the interval is calibrated on
+    the predictions without it.
     """
 
     mode: str
     route_of: Callable[[str], Route]
     prior_of: Optional[PriorOf] = None
+    #: live probe speeds (:class:`scenarios.live_traffic.LiveTraffic`): the traffic-aware
+    #: modes add its congestion delay to the remaining time
+    live: Optional[object] = None
     trips: list = field(default_factory=list)
     models: Models = field(default_factory=lambda: Models({}))
     _rows: list = field(default_factory=list)
@@ -405,9 +410,15 @@ class OnlineModes:
         _with_quantiles(self.models, self._base, self._rows)
         if self._base != "paper":
             self.trips.append(rec)
-            self.models.lines.update(fit_lines(self.route_of, [r for r in self.trips
-                                                               if r.line_id == rec.line_id],
-                                               self.prior_of))
+            mine = [r for r in self.trips if r.line_id == rec.line_id]
+            self.models.lines.update(fit_lines(self.route_of, mine, self.prior_of))
+            if self.live is not None and rec.line_id in self.live.lines:
+                from scenarios.live_traffic import usual_bus_times_s
+                try:
+                    self.live.set_usual_bus_times(rec.line_id, usual_bus_times_s(
+                        self.live.lines[rec.line_id], [(r.distance_m, r.time_s) for r in mine]))
+                except InputError:
+                    pass  # no trip of the line covered its route: no usual times yet
 
     def predict(self, line_id: str, est, elapsed_s: float, aux_power_w: float) -> ModePrediction:
         """From the bus's current ECP estimate (an :class:`ecp.online.ECPEstimate`)."""
@@ -421,6 +432,8 @@ class OnlineModes:
         else:
             e, t = model.predict_one(self._base, est.distance_m, est.speed_mps, est.mass_kg,
                                      est.energy_consumed_j, est.energy_trip_j, est.time_remaining_s)
+        if self.live is not None and self._base in ("traffic_aware", "calibrated"):
+            t = t + self.live.delay_s(line_id, est.distance_m)
         e_b = e + aux_power_w * (elapsed_s + t)
         q = self.models.quantiles.get((self._base, "battery"))
         p90 = None

@@ -94,6 +94,10 @@ def run_scenario(scenario, out: Path, modes=("static", "dynamic"), until: str | 
     return summaries, pd.concat(trips, ignore_index=True), instance, plan
 
 
+#: how often the live probe speeds are polled when the scenario asks for them [s]
+PROBE_EVERY_S = 30.0
+
+
 def run_mode(mode, scenario, built, instance, plan, out: Path):
     """One mode's day in SUMO; writes its files and returns its summary and trip table."""
     from tqdm import tqdm
@@ -116,7 +120,8 @@ def run_mode(mode, scenario, built, instance, plan, out: Path):
                         trace_every_s=scenario.outputs.trace_every_s,
                         sensors=scenario.plant.sensors, passengers=scenario.plant.passengers,
                         fleet=scenario.plant.fleet, bus_ids=instance.fleet.all_ids,
-                        ecp_mode="adaptive" if meta.prediction_mode == "adaptive" else "paper")
+                        ecp_mode="adaptive" if meta.prediction_mode == "adaptive" else "paper",
+                        probe_every_s=PROBE_EVERY_S if meta.probe_speeds else 0.0)
     if mode == "static":
         dispatcher = StaticDispatcher(plan, instance, min_charge_s=scenario.planning.min_charge_s)
     else:
@@ -129,11 +134,16 @@ def run_mode(mode, scenario, built, instance, plan, out: Path):
             done = min(now, begin + span) - begin
             if done > bar.n:
                 bar.update(done - bar.n)
+        live = None
+        if meta.probe_speeds:
+            from scenarios.live_traffic import LiveTraffic, line_edges_of
+            live = LiveTraffic(engine.probe_edges, line_edges_of(built, engine.route, engine.probe_edges),
+                               None, {})
+        modes = OnlineModes(meta.prediction_mode, engine.route,
+                            signal_prior_of(built, engine.route) if meta.signal_prior else None, live)
         run = run_day(engine, instance, dispatcher, end_s=end, seed=meta.seed,
                       observe_interval_s=meta.observe_interval_s, traffic=meta.traffic,
-                      progress=progress, modes=OnlineModes(
-                          meta.prediction_mode, engine.route,
-                          signal_prior_of(built, engine.route) if meta.signal_prior else None))
+                      progress=progress, modes=modes)
     wall = time.perf_counter() - t0
     day, eng = run.day, run.engine
     per_trip = day.per_trip.drop(columns=["wape_percent"])
@@ -157,12 +167,15 @@ def run_mode(mode, scenario, built, instance, plan, out: Path):
     summary["wape_mean_percent"] = float(wape.mean()) if len(wape) else None
     summary.update(seed=meta.seed, traffic=meta.traffic, mode=mode,
                    prediction_mode=meta.prediction_mode, plan_on=scenario.dynamic.plan_on,
+                   probe_speeds=meta.probe_speeds,
                    plan_method=plan.method, plan_fleet_size=plan.fleet_size,
                    plan_lower_bound=plan.lower_bound.value if plan.lower_bound else None,
                    sumo_teleports=eng.teleports, sumo_collisions=eng.collisions,
                    commands_rejected=len(day.rejected), wall_time_s=round(wall, 1))
     out.mkdir(parents=True, exist_ok=True)
     eng.trace.to_parquet(out / f"trace_{mode}.parquet")
+    if not eng.probe.empty:
+        eng.probe.to_parquet(out / f"probe_{mode}.parquet")
     eng.trips.to_parquet(out / f"ecp_trips_{mode}.parquet")
     day.soc_series.to_parquet(out / f"soc_{mode}.parquet")
     day.charging.to_parquet(out / f"charging_{mode}.parquet")

@@ -314,6 +314,11 @@ class Engine:
         return EngineResult(pd.DataFrame(self._trip_rows), trace, self.plant.stop_log(),
                             self.teleports, self.collisions, dict(self._samples), probe)
 
+    @property
+    def last_probe(self) -> Optional[tuple]:
+        """The latest poll of the probe edges: (time_s, speed_mps, vehicles), or None."""
+        return self._probe_rows[-1] if self._probe_rows else None
+
     def samples(self, trip_id: str) -> dict:
         """The per-step series of a finished trip (see :meth:`TripLog.samples`)."""
         return self._samples[trip_id]

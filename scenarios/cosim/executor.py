@@ -68,6 +68,8 @@ def run_day(engine: Engine, instance: Instance, dispatcher: Dispatcher, *, end_s
     if modes is None:
         modes = OnlineModes("paper", engine.route)
     first: dict[str, tuple] = {}
+    live = modes.live
+    polled = None
 
     def prediction(x, now: float) -> tuple[float, float | None, float, float]:
         log = engine.on_trip(x.index)
@@ -112,6 +114,9 @@ def run_day(engine: Engine, instance: Instance, dispatcher: Dispatcher, *, end_s
                 ledger.set_soc(x, plant.soc[x.index])
                 ledger.trip_done(x, row["arrival_s"], row["energy_battery_true_kwh"] * 3.6e6,
                                  predicted_at_start_j=row["predicted_at_start_kwh"] * 3.6e6)
+        if live is not None and engine.last_probe is not None and engine.last_probe is not polled:
+            polled = engine.last_probe
+            live.update(*polled)
         truth = engine.last_truth
         soc = plant.soc
         now = engine.time_s

@@ -144,3 +144,24 @@ def test_the_tabled_mass_sensitivity_is_close_to_the_ecp_recomputed():
             worst = max(worst, abs(tab - full) / abs(full))
     # measured: 6.1 % at most (the head the bus's speed shapes beyond its kinetic energy)
     assert worst < 0.065
+
+
+def test_online_modes_add_the_live_congestion_delay():
+    from scenarios.live_traffic import LineEdges, LiveTraffic
+
+    length = ROUTE.length_m
+    edges = LineEdges(np.array([0, 1, 2]), np.array([0.0, length / 3, 2 * length / 3]), length)
+    live = LiveTraffic(("a", "b", "c"), {"L": edges}, None, {})
+    online = OnlineModes("traffic_aware", lambda line: ROUTE, live=live)
+    rec, _ = trip(1)
+    online.trip_done(rec)  # the line's usual time per edge comes from its trips
+    usual = live.delays["L"].usual_bus_time_s
+    assert usual.sum() == pytest.approx(rec.time_s[-1] - rec.time_s[0], rel=0.02)
+    est = ecp.online.ECPEstimate(0.0, 0, 0.0, 0.0, 0.0, 15000.0, 0.0, 4e6, 4e6, 600.0, 0)
+    before = online.predict("L", est, 0.0, AUX_W)
+    # usual speeds on every edge, then the last edge at half of it with 5 vehicles
+    live.update(0.0, np.array([10.0, 10.0, 10.0]), np.array([5, 5, 5]))
+    live.update(1800.0, np.array([10.0, 10.0, 5.0]), np.array([5, 5, 5]))
+    after = online.predict("L", est, 0.0, AUX_W)
+    delay = after.time_remaining_s - before.time_remaining_s
+    assert 0.0 < delay <= usual[2] and after.energy_trip_j == pytest.approx(before.energy_trip_j + AUX_W * delay)

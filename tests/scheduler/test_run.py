@@ -77,19 +77,21 @@ def test_malformed_scenario_file(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "bad.toml" in err and "seed" in err
 
 
-@pytest.mark.parametrize("mode, plan_on, until", [("calibrated", "p90", "07:00"),
-                                                  ("adaptive", "point", "06:20")])
-def test_the_dispatcher_runs_on_every_prediction_mode(mode, plan_on, until, tmp_path):
+@pytest.mark.parametrize("mode, plan_on, until, probe", [("calibrated", "p90", "07:00", True),
+                                                         ("adaptive", "point", "06:20", False)])
+def test_the_dispatcher_runs_on_every_prediction_mode(mode, plan_on, until, probe, tmp_path):
     from scenarios.config import DEFAULT_PATH
 
     text = DEFAULT_PATH.read_text().replace('prediction_mode = "paper"', f'prediction_mode = "{mode}"')
+    text = text.replace("probe_speeds = false", f"probe_speeds = {str(probe).lower()}")
     text = text.replace("[dynamic]\n", f'[dynamic]\nplan_on = "{plan_on}"\n')
     path = tmp_path / "modes.toml"
     path.write_text(text)
     assert main(["--scenario", str(path), "--mode", "dynamic", "--until", until,
                  "--out", str(tmp_path / "out")]) == 0
     (s,) = json.loads((tmp_path / "out" / "summary.json").read_text())
-    assert s["prediction_mode"] == mode and s["plan_on"] == plan_on
+    assert s["prediction_mode"] == mode and s["plan_on"] == plan_on and s["probe_speeds"] == probe
+    assert (tmp_path / "out" / "probe_dynamic.parquet").exists() == probe
     trips = pd.read_parquet(tmp_path / "out" / "trips.parquet")
     served = trips[trips["status"] == "served"]
     assert served["predicted_battery_at_start_kwh"].notna().all()
