@@ -15,8 +15,9 @@ with the PNGs beside it, and every table as CSV:
 - ``wape_by_traffic.csv``: the ECP's mean WAPE per traffic level and mode over runs, with the
   seed paper's 3.1 %;
 - ``prediction_modes.csv`` (when ``prediction_mode`` is a grid axis): per other grid point,
-  prediction variant (mode, ``dynamic.plan_on``) and metric, the dynamic dispatcher's mean and
-  the paired difference against the paper mode planned on its point prediction.
+  prediction variant (``prediction_mode``, ``dynamic.plan_on``, ``probe_speeds``) and metric,
+  the dynamic dispatcher's mean and the paired difference against the paper mode planned on
+  its point prediction without probe speeds.
 
 The text only states what the intervals say (excludes 0 or not) and always shows n.
 Exit status 0, or 2 on bad input (one line on stderr).
@@ -126,8 +127,9 @@ def compare_modes(summary: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
     return _traffic_sort(pd.DataFrame(rows), pts)
 
 
-#: grid axes that choose the prediction and how the dispatcher plans on it
-PREDICTION_AXES = ("prediction_mode", "dynamic.plan_on")
+#: grid axes that choose the prediction and how the dispatcher plans on it, with the value each
+#: takes in the baseline every variant is paired with (the paper mode on its point prediction)
+PREDICTION_AXES = {"prediction_mode": "paper", "dynamic.plan_on": "point", "probe_speeds": False}
 #: extra per-run metrics of the prediction comparison (lower is better, as in METRICS)
 PREDICTION_METRICS = {**METRICS, "bus_minutes_below_reserve": "bus-minutes below the reserve SOC",
                       "spares_used": "spare buses called in",
@@ -136,36 +138,36 @@ PREDICTION_METRICS = {**METRICS, "bus_minutes_below_reserve": "bus-minutes below
 
 def compare_predictions(summary: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
     """Per other grid point, prediction variant and metric: the dynamic dispatcher's mean over
-    seeds with each prediction (mode, plan_on) against the paper mode planned on the point
-    prediction, paired by seed (same point otherwise: same traffic, plan and plant)."""
+    seeds with each prediction variant (the values of the :data:`PREDICTION_AXES` on the grid)
+    against the baseline (paper mode, point prediction, no probe speeds), paired by seed (same
+    point otherwise: same traffic, plan and plant)."""
     pred_axes = [a for a in PREDICTION_AXES if a in axes and a in summary.columns]
     if "prediction_mode" not in pred_axes:
         return pd.DataFrame()
     others = [a for a in _point_axes(summary, axes) if a not in pred_axes]
-    dyn = summary[summary["mode"] == "dynamic"].copy()
-    if "dynamic.plan_on" not in dyn:
-        dyn["dynamic.plan_on"] = "point"
-    is_base = (dyn["prediction_mode"] == "paper") & (dyn["dynamic.plan_on"] == "point")
+    dyn = summary[summary["mode"] == "dynamic"]
+    is_base = np.logical_and.reduce([dyn[a] == PREDICTION_AXES[a] for a in pred_axes])
+    is_base = pd.Series(is_base, index=dyn.index)
     rows = []
     groups = dyn.groupby(others, sort=False, dropna=False) if others else [((), dyn)]
     for key, g in groups:
         key = key if isinstance(key, tuple) else (key,)
         base = g[is_base.loc[g.index]].set_index("seed")
-        for (mode, plan_on), v in g[~is_base.loc[g.index]].groupby(["prediction_mode", "dynamic.plan_on"],
-                                                                   sort=False):
+        for variant, v in g[~is_base.loc[g.index]].groupby(pred_axes, sort=False):
+            variant = variant if isinstance(variant, tuple) else (variant,)
             v = v.set_index("seed")
             both = v.index.intersection(base.index)
-            for m, label in PREDICTION_METRICS.items():
+            for m in PREDICTION_METRICS:
                 if m not in g.columns:
                     continue
                 diff = (v.loc[both, m].astype(float) - base.loc[both, m].astype(float)).to_numpy()
                 mean, low, high, n = paired_interval(diff)
-                verdict = _verdict(mean, low, high, n).replace("dynamic", "variant")
-                rows.append({**dict(zip(others, key)), "prediction_mode": mode, "plan_on": plan_on,
+                rows.append({**dict(zip(others, key)), **dict(zip(pred_axes, variant)),
                              "metric": m, "variant_mean": v[m].astype(float).mean(),
-                             "paper_point_mean": base[m].astype(float).mean() if len(base) else math.nan,
+                             "baseline_mean": base[m].astype(float).mean() if len(base) else math.nan,
                              "diff_mean": mean, "diff_ci95_low": low, "diff_ci95_high": high,
-                             "n_pairs": n, "verdict": verdict})
+                             "n_pairs": n,
+                             "verdict": _verdict(mean, low, high, n).replace("dynamic", "variant")})
     return _traffic_sort(pd.DataFrame(rows), others) if rows else pd.DataFrame()
 
 
@@ -311,11 +313,11 @@ def _findings(cmp: pd.DataFrame, axes: list[str]) -> list[str]:
     return out
 
 
-def _prediction_finding(r: pd.Series, others: list[str]) -> str:
+def _prediction_finding(r: pd.Series, others: list[str], pred_axes: list[str]) -> str:
     where = ", ".join(f"{a} = {r[a]}" for a in others) or "all runs"
-    return (f"{where}: {r['prediction_mode']} / plan_on {r['plan_on']}: "
-            f"{PREDICTION_METRICS[r['metric']]} {r['diff_mean']:+.2f} "
-            f"[{r['diff_ci95_low']:.2f}, {r['diff_ci95_high']:.2f}] against paper / point "
+    variant = ", ".join(f"{a} = {r[a]}" for a in pred_axes)
+    return (f"{where}: {variant}: {PREDICTION_METRICS[r['metric']]} {r['diff_mean']:+.2f} "
+            f"[{r['diff_ci95_low']:.2f}, {r['diff_ci95_high']:.2f}] against the baseline "
             f"(n = {int(r['n_pairs'])} paired seeds; {r['verdict']})")
 
 
@@ -384,10 +386,13 @@ def build_report(results: Path, fmt: str = "html") -> Path:
         resolved = pred[pred["verdict"].str.startswith("variant")]
         sections.append((
             "What the prediction mode changes in the dynamic dispatcher's day",
-            ["Each prediction variant (mode, plan_on) against the paper mode planned on its point "
-             "prediction; differences are variant - paper, paired by seed at the same grid point, "
-             "95 % t-intervals over the n pairs. Lower is better for every metric."]
-            + [_prediction_finding(r, list(pred.columns[:pred.columns.get_loc("prediction_mode")]))
+            ["Each prediction variant (mode, plan_on, probe speeds) against the paper mode planned "
+             "on its point prediction without probe speeds; differences are variant - baseline, "
+             "paired by seed at the same grid point, 95 % t-intervals over the n pairs. Lower is "
+             "better for every metric."]
+            + [_prediction_finding(r, [c for c in pred.columns[:pred.columns.get_loc("metric")]
+                                       if c not in PREDICTION_AXES],
+                                   [c for c in PREDICTION_AXES if c in pred.columns])
                for _, r in resolved.iterrows()]
             + [("table", pred)]))
     if failures:

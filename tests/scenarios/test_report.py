@@ -163,7 +163,7 @@ def test_compare_predictions_pairs_each_variant_with_paper_point_by_seed():
                              prediction_mode=mode, **{"dynamic.plan_on": plan_on},
                              trips_cancelled=c, charging_cost_eur=100.0 + seed))
     table = compare_predictions(pd.DataFrame(rows), ["prediction_mode", "dynamic.plan_on"])
-    got = table[table["metric"] == "trips_cancelled"].set_index(["prediction_mode", "plan_on"])
+    got = table[table["metric"] == "trips_cancelled"].set_index(["prediction_mode", "dynamic.plan_on"])
     assert set(got.index) == {("calibrated", "point"), ("calibrated", "p90")}
     # differences by seed: (-1, -2, -2) and (-3, -3, -5)
     assert got.loc[("calibrated", "point"), "diff_mean"] == pytest.approx(-5 / 3)
@@ -174,3 +174,19 @@ def test_compare_predictions_pairs_each_variant_with_paper_point_by_seed():
     assert (cost["verdict"] == "no difference in any pair").all()
     # without prediction_mode on the grid there is nothing to compare
     assert compare_predictions(pd.DataFrame(rows), ["traffic"]).empty
+
+
+def test_compare_predictions_with_probe_speeds_pairs_against_paper_without_them():
+    from scenarios.report import compare_predictions
+
+    rows = []
+    late = {("paper", False): (4, 5, 6), ("paper", True): (4, 5, 6), ("calibrated", True): (1, 2, 3)}
+    for (mode, probe), values in late.items():
+        for seed, x in zip((1, 2, 3), values):
+            rows.append(dict(run_id=f"{mode}-{probe}-{seed}", mode="dynamic", seed=seed,
+                             prediction_mode=mode, probe_speeds=probe, late_departures_3min=x))
+    table = compare_predictions(pd.DataFrame(rows), ["prediction_mode", "probe_speeds"])
+    got = table.set_index(["prediction_mode", "probe_speeds"])
+    assert got.loc[("paper", True), "verdict"] == "no difference in any pair"  # the check
+    assert got.loc[("calibrated", True), "diff_mean"] == pytest.approx(-3.0)
+    assert got.loc[("calibrated", True), "verdict"] == "variant lower by 3 in every pair (no spread)"
