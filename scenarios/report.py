@@ -104,6 +104,24 @@ def _traffic_sort(df: pd.DataFrame, cols: list[str]) -> pd.DataFrame:
     return df.sort_values(cols, kind="stable") if cols else df
 
 
+def _paired(v: pd.DataFrame, base: pd.DataFrame, metrics) -> list[dict]:
+    """Per metric present: the means of ``v`` and ``base`` and their paired difference
+    v - base over the index both share (runs or seeds), with its 95 % t-interval and verdict."""
+    both = v.index.intersection(base.index)
+    out = []
+    for m in metrics:
+        if m not in v.columns:
+            continue
+        mean, low, high, n = paired_interval(
+            (v.loc[both, m].astype(float) - base.loc[both, m].astype(float)).to_numpy())
+        out.append({"metric": m, "mean": v[m].astype(float).mean() if len(v) else math.nan,
+                    "base_mean": base[m].astype(float).mean() if len(base) else math.nan,
+                    "diff": {"diff_mean": mean, "diff_ci95_low": low, "diff_ci95_high": high,
+                             "n_pairs": n},
+                    "verdict": _verdict(mean, low, high, n)})
+    return out
+
+
 def compare_modes(summary: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
     """Per grid point and metric: mode means over seeds and the paired dynamic - static interval."""
     pts = _point_axes(summary, axes)
@@ -113,17 +131,9 @@ def compare_modes(summary: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
         key = key if isinstance(key, tuple) else (key,)
         st = g[g["mode"] == "static"].set_index("run_id")
         dy = g[g["mode"] == "dynamic"].set_index("run_id")
-        both = st.index.intersection(dy.index)
-        for m in METRICS:
-            if m not in g.columns:
-                continue
-            diff = (dy.loc[both, m].astype(float) - st.loc[both, m].astype(float)).to_numpy()
-            mean, low, high, n = paired_interval(diff)
-            rows.append({**dict(zip(pts, key)), "metric": m,
-                         "static_mean": st[m].astype(float).mean() if len(st) else math.nan,
-                         "dynamic_mean": dy[m].astype(float).mean() if len(dy) else math.nan,
-                         "diff_mean": mean, "diff_ci95_low": low, "diff_ci95_high": high,
-                         "n_pairs": n, "verdict": _verdict(mean, low, high, n)})
+        for r in _paired(dy, st, METRICS):
+            rows.append({**dict(zip(pts, key)), "metric": r["metric"], "static_mean": r["base_mean"],
+                         "dynamic_mean": r["mean"], **r["diff"], "verdict": r["verdict"]})
     return _traffic_sort(pd.DataFrame(rows), pts)
 
 
@@ -155,19 +165,11 @@ def compare_predictions(summary: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
         base = g[is_base.loc[g.index]].set_index("seed")
         for variant, v in g[~is_base.loc[g.index]].groupby(pred_axes, sort=False):
             variant = variant if isinstance(variant, tuple) else (variant,)
-            v = v.set_index("seed")
-            both = v.index.intersection(base.index)
-            for m in PREDICTION_METRICS:
-                if m not in g.columns:
-                    continue
-                diff = (v.loc[both, m].astype(float) - base.loc[both, m].astype(float)).to_numpy()
-                mean, low, high, n = paired_interval(diff)
+            for r in _paired(v.set_index("seed"), base, PREDICTION_METRICS):
                 rows.append({**dict(zip(others, key)), **dict(zip(pred_axes, variant)),
-                             "metric": m, "variant_mean": v[m].astype(float).mean(),
-                             "baseline_mean": base[m].astype(float).mean() if len(base) else math.nan,
-                             "diff_mean": mean, "diff_ci95_low": low, "diff_ci95_high": high,
-                             "n_pairs": n,
-                             "verdict": _verdict(mean, low, high, n).replace("dynamic", "variant")})
+                             "metric": r["metric"], "variant_mean": r["mean"],
+                             "baseline_mean": r["base_mean"], **r["diff"],
+                             "verdict": r["verdict"].replace("dynamic", "variant")})
     return _traffic_sort(pd.DataFrame(rows), others) if rows else pd.DataFrame()
 
 
