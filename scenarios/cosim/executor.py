@@ -12,9 +12,9 @@ The ECP's E_trip is traction energy (the paper's model). The dispatcher plans wi
 energy, so the observation adds the bus's auxiliary (HVAC) draw, which its BMS measures, over
 the trip's elapsed and predicted remaining time. The scenario's prediction mode
 (:class:`scenarios.modes.OnlineModes`) turns the bus's ECP estimate into that prediction, and
-its P90 where the mode has one; the learned modes learn from the day's completed trips. Deadhead legs are timed moves off the network
-whose energy is booked from the deadhead matrix (zero in the built-in scenarios, where depot
-and terminal coincide).
+its P90 where the mode has one; the learned modes learn from the day's completed trips.
+Deadhead legs are timed moves off the network whose energy is booked from the deadhead matrix
+(zero in the built-in scenarios, where depot and terminal coincide).
 """
 from __future__ import annotations
 
