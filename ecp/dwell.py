@@ -3,16 +3,15 @@ r"""Dwell at the bus stops, the auxiliary (HVAC) energy it costs, and the load a
 The paper's ECP predicts the traction energy; its remaining time has no dwell. In winter a
 12 m bus's HVAC draws about 10 kW, so over a 22 min trip the auxiliaries are about 40 % of
 the battery energy, and how long the trip still lasts (the dwell at the bus stops still
-ahead included) decides their share. Three pure models, from what an operator has:
+ahead included) decides their share. Three pure pieces, from what an operator has:
 
 * :class:`StopHistory` learns, per bus stop of a line, from its recent trips (AVL: matched
   distance, speed, time; and the processed ECAS mass): how often the bus stood still there,
   how long when it did, and how much the processed mass changed across the stop (passengers
   boarding and alighting). Queries give the expected dwell at the stops still ahead and the
   distance-weighted mean expected mass over the rest of the route, in O(log n).
-* :class:`AuxEstimator` measures the auxiliary power on-line as battery (BMS) power minus
-  traction-inverter power, averaged with exponential forgetting, and
-  :func:`battery_trip_energy_j` turns it into the battery's trip energy.
+* :func:`battery_trip_energy_j` turns the auxiliary power (measured by the BMS as battery
+  minus traction-inverter power) into the battery's trip energy over the predicted time.
 * :func:`mass_corrected_remaining_j` corrects the ECP's remaining traction energy, predicted
   with the mass on board now, for the expected mass ahead.
 
@@ -245,7 +244,7 @@ class StopHistory:
         self._cache["table"] = hit
         return hit
 
-    def _suffix(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def suffix_sums(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(zone starts [m], suffix sums of expected dwell [s] and of dm_j (L - s_j) [kg m]),
         the sums with one trailing 0 (nothing ahead)."""
         hit = self._cache.get("suffix")
@@ -263,7 +262,7 @@ class StopHistory:
     def remaining_dwell_s(self, distance_m: float) -> float:
         """Expected dwell at the bus stops still ahead of ``distance_m`` [m], in s."""
         x = _finite("StopHistory.remaining_dwell_s", "distance_m", distance_m)
-        zone, dwell, _ = self._suffix()
+        zone, dwell, _ = self.suffix_sums()
         return float(dwell[int(np.searchsorted(zone, x, side="right"))])
 
     def mass_ahead_kg(self, distance_m: float, mass_now_kg: float) -> float:
@@ -272,7 +271,7 @@ class StopHistory:
         o = "StopHistory.mass_ahead_kg"
         x = _finite(o, "distance_m", distance_m)
         m = _finite(o, "mass_now_kg", mass_now_kg)
-        zone, _, moment = self._suffix()
+        zone, _, moment = self.suffix_sums()
         rest = self.route.length_m - x
         if rest <= 0.0:
             return m
@@ -281,107 +280,21 @@ class StopHistory:
     def remaining_dwell_series(self, distance_m) -> np.ndarray:
         """:meth:`remaining_dwell_s` at each of a recorded series of distances [m]."""
         (d,) = _series("StopHistory.remaining_dwell_series", distance_m=distance_m)
-        zone, dwell, _ = self._suffix()
+        zone, dwell, _ = self.suffix_sums()
         return dwell[np.searchsorted(zone, d, side="right")]
 
     def mass_ahead_series(self, distance_m, mass_kg) -> np.ndarray:
         """:meth:`mass_ahead_kg` at each sample of a recorded series of distances [m] and
         masses on board [kg]."""
         d, m = _series("StopHistory.mass_ahead_series", distance_m=distance_m, mass_kg=mass_kg)
-        zone, _, moment = self._suffix()
+        zone, _, moment = self.suffix_sums()
         rest = self.route.length_m - d
         ahead = moment[np.searchsorted(zone, d, side="right")]
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(rest > 0.0, m + ahead / np.where(rest > 0.0, rest, 1.0), m)
 
 
-def dwell_series(history: Optional[StopHistory], distance_m, mass_kg):
-    """(expected remaining dwell [s], mean expected mass ahead [kg]) along a recorded series,
-    like :func:`ecp.history.traffic_aware_series`; no history gives no dwell and the mass on
-    board."""
-    d, m = _series("dwell_series", distance_m=distance_m, mass_kg=mass_kg)
-    if history is None or history.n_trips == 0:
-        return np.zeros(d.size), m.copy()
-    return history.remaining_dwell_series(d), history.mass_ahead_series(d, m)
-
-
 # --------------------------------------------------------------------------- auxiliaries
-@dataclass(frozen=True)
-class AuxParams:
-    """Parameters of :class:`AuxEstimator`.
-
-    Parameters
-    ----------
-    time_constant_s : forgetting time constant of the average [s], > 0. HVAC power follows
-        the cabin's thermal state (minutes) and the compressor cycles; a few minutes average
-        the cycling out and still follow a door-open winter stop.
-    initial_power_w : estimate before the first sample [W], >= 0 (e.g. last trip's); None
-        starts from the first sample.
-    """
-
-    time_constant_s: float = 120.0
-    initial_power_w: Optional[float] = None
-
-    def __post_init__(self) -> None:
-        tau = self.time_constant_s
-        if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not (math.isfinite(tau) and tau > 0):
-            raise InputError(f"AuxParams.time_constant_s: must be a finite number > 0, got {tau!r}")
-        p = self.initial_power_w
-        if p is not None and (isinstance(p, bool) or not isinstance(p, (int, float))
-                              or not (math.isfinite(p) and p >= 0)):
-            raise InputError(f"AuxParams.initial_power_w: must be None or a finite number >= 0, got {p!r}")
-
-
-class AuxEstimator:
-    r"""The bus's auxiliary power, measured on-line from two operator signals.
-
-    :math:`P_{aux} = P_{BMS} - P_{inv}`: what leaves the battery's terminals minus what the
-    traction inverter takes. Averaged with exponential forgetting in time,
-
-    .. math:: \hat P_k = \hat P_{k-1} + (1 - e^{-\Delta t_k / \tau}) (P_{aux,k} - \hat P_{k-1}),
-
-    which weights samples by the time they cover, whatever the sample rate. O(1) per update.
-    A sample with a non-finite power, or whose time does not advance, is skipped (counted in
-    :attr:`n_skipped`), as the ECP holds its last value. While a charger feeds the bus the
-    BMS power is net of it: do not update then.
-    """
-
-    def __init__(self, params: AuxParams = AuxParams()) -> None:
-        if not isinstance(params, AuxParams):
-            raise InputError("AuxEstimator.params: must be an AuxParams")
-        self.params = params
-        self._power = math.nan if params.initial_power_w is None else float(params.initial_power_w)
-        self._time: Optional[float] = None
-        self.n_skipped = 0
-
-    @property
-    def power_w(self) -> float:
-        """The current estimate [W] (NaN before the first sample without an initial value)."""
-        return self._power
-
-    def update(self, time_s: float, battery_power_w: float, traction_power_w: float) -> float:
-        """Feed one sample: time [s], BMS terminal power [W] and traction-inverter DC power
-        [W] (both positive when discharging); returns the estimate [W]."""
-        sample = battery_power_w - traction_power_w
-        if not (math.isfinite(time_s) and math.isfinite(sample)):
-            self.n_skipped += 1
-            return self._power
-        if self._time is None:
-            # the first sample has no interval to weigh it by: it starts the estimate unless
-            # an initial value does, and starts the clock
-            self._time = float(time_s)
-            if math.isnan(self._power):
-                self._power = float(sample)
-            return self._power
-        dt = time_s - self._time
-        if not dt > 0.0:
-            self.n_skipped += 1
-            return self._power
-        self._time = float(time_s)
-        self._power += -math.expm1(-dt / self.params.time_constant_s) * (sample - self._power)
-        return self._power
-
-
 def battery_trip_energy_j(traction_trip_j, aux_power_w, elapsed_s, remaining_drive_s,
                           remaining_extra_s=0.0, remaining_dwell_s=0.0):
     r"""The battery's trip energy [J]: traction plus auxiliaries over the whole trip.
@@ -390,7 +303,7 @@ def battery_trip_energy_j(traction_trip_j, aux_power_w, elapsed_s, remaining_dri
     ----------
     traction_trip_j : predicted traction E_trip [J] (the ECP's, eq. 15, with
         ``BusParams.aux_power_w = 0`` and the current measured at the traction inverter).
-    aux_power_w : auxiliary power [W], e.g. :attr:`AuxEstimator.power_w`.
+    aux_power_w : auxiliary power [W], battery minus traction power as the BMS measures it.
     elapsed_s : time since the trip started [s].
     remaining_drive_s : the ECP's predicted time to the end, no dwell [s]
         (:attr:`ecp.online.ECPEstimate.time_remaining_s`).

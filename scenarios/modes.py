@@ -35,8 +35,8 @@ from typing import Callable, NamedTuple, Optional, Sequence
 import numpy as np
 import pandas as pd
 
-from ecp.dwell import (StopHistory, free_mass_sensitivity_j_per_kg, mass_corrected_remaining_j,
-                       sensitivity_mass_kg)
+from ecp.dwell import (StopHistory, battery_trip_energy_j, free_mass_sensitivity_j_per_kg,
+                       mass_corrected_remaining_j, sensitivity_mass_kg)
 from ecp.errors import InputError
 from ecp.history import (MASS_STEP_KG, ErrorQuantiles, LineHistory, RemainingScale,
                          traffic_aware_series)
@@ -170,7 +170,7 @@ class LineModel:
         x = distance_m
         if mode in ("dwell_aux", "calibrated"):
             zone, dwell, moment = self._table("stops", lambda: tuple(
-                a.tolist() for a in self.stops._suffix()))
+                a.tolist() for a in self.stops.suffix_sums()))
             j = bisect.bisect_right(zone, x)
             rest = self.route.length_m - x
             ahead = mass_kg + moment[j] / rest if rest > 0.0 else mass_kg
@@ -312,9 +312,10 @@ def predict_arrays(mode: str, model: Optional[LineModel], distance_m, speed_mps,
 
 
 def battery_j(rec_elapsed_s, aux_power_w, traction_trip_j, time_remaining_s):
-    r"""Battery-basis trip energy [J]: :math:`E_{trip} + P_{aux} (t_{elapsed} + t_{remaining})`."""
-    return (np.asarray(traction_trip_j, float)
-            + aux_power_w * (np.asarray(rec_elapsed_s, float) + np.asarray(time_remaining_s, float)))
+    r"""Battery-basis trip energy [J]: :math:`E_{trip} + P_{aux} (t_{elapsed} + t_{remaining})`
+    (:func:`ecp.dwell.battery_trip_energy_j`, with the mode's remaining time, dwell and extra
+    stops included, as the drive)."""
+    return battery_trip_energy_j(traction_trip_j, aux_power_w, rec_elapsed_s, time_remaining_s)
 
 
 def _calibration_rows(rec: TripSeries, model: Optional[LineModel], mode: str, length_m: float):
@@ -434,7 +435,7 @@ class OnlineModes:
                                      est.energy_consumed_j, est.energy_trip_j, est.time_remaining_s)
         if self.live is not None and self._base in ("traffic_aware", "calibrated"):
             t = t + self.live.delay_s(line_id, est.distance_m)
-        e_b = e + aux_power_w * (elapsed_s + t)
+        e_b = e + aux_power_w * (elapsed_s + t)  # battery_j, unchecked: the per-call path
         q = self.models.quantiles.get((self._base, "battery"))
         p90 = None
         if q is not None:

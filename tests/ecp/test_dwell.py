@@ -7,9 +7,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import ecp
-from ecp.dwell import (AuxEstimator, AuxParams, StopHistory, battery_trip_energy_j,
-                       dwell_series, mass_corrected_remaining_j, mass_sensitivity_j_per_kg,
-                       stop_calls)
+from ecp.dwell import (StopHistory, battery_trip_energy_j, mass_corrected_remaining_j,
+                       mass_sensitivity_j_per_kg, stop_calls)
 from ecp.history import BUS_STOP_ZONE_M
 from ecp.replay import replay_trace
 from ecp.synthetic import drive_trace, paper_like_route
@@ -72,7 +71,9 @@ def test_learns_known_stops_dwells_and_mass_steps():
     assert hist.mass_ahead_kg(0.0, 14000.0) == pytest.approx(expect)
     assert hist.mass_ahead_kg(1000.0, 14700.0) == pytest.approx(14700.0 - 175.0 * 600.0 / 1000.0)
     assert hist.mass_ahead_kg(LENGTH_M, 14700.0) == 14700.0
-    dwell, mass = dwell_series(hist, [0.0, 1000.0, LENGTH_M], [14000.0, 14700.0, 14525.0])
+    x = [0.0, 1000.0, LENGTH_M]
+    dwell = hist.remaining_dwell_series(x)
+    mass = hist.mass_ahead_series(x, [14000.0, 14700.0, 14525.0])
     np.testing.assert_allclose(dwell, [30.0, 15.0, 0.0])
     np.testing.assert_allclose(mass, [expect, 14700.0 - 105.0, 14525.0])
 
@@ -90,9 +91,9 @@ def test_a_trip_that_misses_a_stop_zone_does_not_count_there():
 def test_no_history_means_no_dwell_and_the_mass_on_board():
     hist = StopHistory(straight())
     assert hist.remaining_dwell_s(0.0) == 0.0 and hist.mass_ahead_kg(0.0, 15000.0) == 15000.0
-    dwell, mass = dwell_series(None, [0.0, 10.0], [15000.0, 15000.0])
-    np.testing.assert_array_equal(dwell, [0.0, 0.0])
-    np.testing.assert_array_equal(mass, [15000.0, 15000.0])
+    np.testing.assert_array_equal(hist.remaining_dwell_series([0.0, 10.0]), [0.0, 0.0])
+    np.testing.assert_array_equal(hist.mass_ahead_series([0.0, 10.0], [15000.0, 15200.0]),
+                                  [15000.0, 15200.0])
 
 
 def test_replayed_ecp_trace_gives_the_driven_dwell():
@@ -213,33 +214,7 @@ def test_mass_correction_for_loads_changing_at_the_stops_ahead(paper_ecp):
     assert np.mean(errs) < 0.25 * np.mean(plain)
 
 
-# ------------------------------------------------------------------ auxiliaries
-def test_aux_estimator_converges_to_a_constant_power_under_noise():
-    rng = np.random.default_rng(3)
-    est = AuxEstimator(AuxParams(time_constant_s=120.0))
-    aux_w = 10_000.0
-    for t in np.arange(0.0, 1800.0, 1.0):
-        traction = rng.uniform(-150e3, 250e3)  # driving, braking, standing
-        bms = traction + aux_w + rng.normal(0.0, 2000.0)
-        est.update(float(t), bms, traction + rng.normal(0.0, 2000.0))
-    # EMA of 1 Hz samples with 2.8 kW noise and tau 120 s: std 2.8 kW * sqrt(1/240) = 180 W
-    assert est.power_w == pytest.approx(aux_w, abs=550.0)
-
-
-def test_aux_estimator_forgets_in_time_whatever_the_sample_rate():
-    for dt in (0.5, 2.0, 8.0):
-        est = AuxEstimator(AuxParams(time_constant_s=60.0, initial_power_w=2000.0))
-        for t in np.arange(0.0, 120.0 + dt / 2, dt):
-            est.update(float(t), 50e3 + 8000.0, 50e3)
-        # a step from 2 to 8 kW: 8 - 6 exp(-t / tau) kW, t = 120 s
-        assert est.power_w == pytest.approx(8000.0 - 6000.0 * math.exp(-2.0), rel=1e-9)
-    est = AuxEstimator()
-    assert math.isnan(est.power_w)
-    assert est.update(0.0, 12000.0, 2000.0) == 10000.0  # the first sample starts it
-    assert est.update(1.0, math.nan, 0.0) == 10000.0 and est.n_skipped == 1
-    assert est.update(0.0, 0.0, 0.0) == 10000.0 and est.n_skipped == 2  # time did not advance
-
-
+# ------------------------------------------------------------------ battery energy
 def test_battery_trip_energy_adds_the_auxiliaries_over_the_whole_trip():
     # 22 min winter trip, 10 kW HVAC: 8 min gone, 11 min driving, 1 min queues, 2 min dwell
     e = battery_trip_energy_j(20e6, 10e3, 480.0, 660.0, 60.0, 120.0)
@@ -271,7 +246,3 @@ def test_bad_input_raises_naming_the_input():
         battery_trip_energy_j(1e6, 1e4, -1.0, 10.0)
     with pytest.raises(ecp.InputError, match=r"mass_corrected_remaining_j.sensitivity_j_per_kg"):
         mass_corrected_remaining_j(1e6, 15000.0, 15500.0, math.nan)
-    with pytest.raises(ecp.InputError, match=r"AuxParams.time_constant_s"):
-        AuxParams(time_constant_s=0.0)
-    with pytest.raises(ecp.InputError, match=r"AuxParams.initial_power_w"):
-        AuxParams(initial_power_w=math.nan)
