@@ -235,7 +235,7 @@ def plot_comparison(trips: pd.DataFrame, soc: pd.DataFrame, path: str | Path, *,
                     reserve_soc: float | None = None, x_range_s: tuple[float, float] | None = None) -> Path:
     """One figure per run: each mode's SOC band over the fleet (min to max, median line) side
     by side on the same axes, and the trip counts of the modes (served, cancelled, stranded,
-    departures late by more than 1 and 3 min) as grouped bars with their numbers."""
+    not served (started, but SUMO teleported the bus), departures late by more than 1 and 3 min) as grouped bars with their numbers."""
     modes = list(dict.fromkeys(trips["mode"]))
     x_range_s = x_range_s or time_range_s(soc, pad_s=120.0)
     fig = plt.figure(figsize=(15, 4.6))
@@ -273,6 +273,7 @@ def _counts(t: pd.DataFrame) -> dict[str, int]:
     delay = t["departure_delay_s"].to_numpy(float) if "departure_delay_s" in t.columns else np.zeros(len(t))
     return {"served": int((t["status"] == SERVED).sum()), "cancelled": int((t["status"] == CANCELLED).sum()),
             "stranded": int((t["status"] == STRANDED).sum()),
+            "not served": int((t["status"] == NOT_SERVED).sum()),
             f"late > {LATE_S[0] / 60:g} min": int(np.nansum(delay > LATE_S[0])),
             f"late > {LATE_S[1] / 60:g} min": int(np.nansum(delay > LATE_S[1]))}
 

@@ -42,3 +42,16 @@ def test_plot_run_writes_every_figure_on_shared_axes(day, tmp_path):
     assert (UNASSIGNED in rows) == (not unassigned.empty)
     lo, hi = time_range_s(trips, soc, charging)
     assert lo <= trips["planned_departure_s"].min() and hi >= trips["planned_arrival_s"].max()
+
+
+def test_comparison_counts_every_status(day):
+    """The bars of comparison.png add up to the planned trips: a trip SUMO teleported
+    (``not_served``) is a bar of its own, not silently missing."""
+    from scheduler.plots import _counts
+
+    trips = day[0]
+    t = trips[trips["mode"] == trips["mode"].iloc[0]].copy()
+    t.loc[t.index[t["status"] == "served"][:2], "status"] = "not_served"
+    c = _counts(t)
+    assert c["not served"] == 2
+    assert c["served"] + c["cancelled"] + c["stranded"] + c["not served"] == len(t)
