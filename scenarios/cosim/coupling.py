@@ -7,6 +7,7 @@ one-line message, and nothing else in the project imports libsumo.
 """
 from __future__ import annotations
 
+import hashlib
 import os
 import subprocess
 import time
@@ -332,11 +333,33 @@ class SumoSession:
         self.close()
 
 
+#: digests of input sets a subprocess has loaded without error in this process
+_CHECKED: set[tuple] = set()
+_FILE_FLAGS = ("-n", "-a", "-r")
+
+
+def _inputs_digest(args: list) -> tuple:
+    """What the probe's verdict depends on: the options and the contents of the input files
+    (the modes of a run write identical route files to different directories)."""
+    key = []
+    for flag, value in zip(args, args[1:] + [None]):
+        if flag in _FILE_FLAGS:
+            for f in str(value).split(","):
+                key.append((flag, hashlib.sha1(Path(f).read_bytes()).hexdigest()))
+        elif flag.startswith("--") and flag != "--log":
+            key.append((flag, value))
+    return tuple(key)
+
+
 def _check_inputs(args: list, begin_s: float) -> None:
     """Load the inputs once in a ``sumo`` subprocess: libsumo crashes the whole process on
-    some broken inputs (a truncated net segfaults it), a subprocess reports them."""
+    some broken inputs (a truncated net segfaults it), a subprocess reports them. Inputs
+    with the same contents are probed once per process (saves ~1 s per further mode)."""
     probe = list(args)
     probe[probe.index("--end") + 1] = repr(float(begin_s))
+    key = _inputs_digest(probe)
+    if key in _CHECKED:
+        return
     try:
         done = subprocess.run(probe, capture_output=True, text=True, timeout=600)
     except subprocess.TimeoutExpired:
@@ -350,6 +373,7 @@ def _check_inputs(args: list, begin_s: float) -> None:
         else:
             first = f"exit code {done.returncode}"
         raise SumoError(f"SUMO cannot load {args[args.index('-n') + 1]}: {first}")
+    _CHECKED.add(key)
 
 
 def _first_line(exc: BaseException) -> str:

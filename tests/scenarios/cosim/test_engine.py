@@ -75,3 +75,24 @@ def test_sumo_errors_are_one_line(tmp_path):
         SumoSession(bad, [], [], step_length_s=1.0, begin_s=0, end_s=10, seed=1)
     with pytest.raises(SumoError, match="not found"):
         SumoSession(tmp_path / "missing.net.xml", [], [], step_length_s=1.0, begin_s=0, end_s=10, seed=1)
+
+
+def test_probe_is_skipped_only_for_the_same_contents(tmp_path, adlershof):
+    """The subprocess probe runs once per input contents: the same files at another path
+    are not probed again, a file changed in place is (and a broken one is still caught)."""
+    import shutil
+
+    from scenarios.cosim.coupling import _CHECKED, _check_inputs, _inputs_digest, sumo_binary
+
+    a, b = tmp_path / "a.net.xml", tmp_path / "b.net.xml"
+    shutil.copy(adlershof.net_file, a)
+    shutil.copy(adlershof.net_file, b)
+    args = lambda f: [str(sumo_binary()), "-n", str(f), "--begin", "0.0", "--end", "0.0",  # noqa: E731
+                      "--log", str(tmp_path / f"{f.stem}.log")]
+    assert _inputs_digest(args(a)) == _inputs_digest(args(b))
+    _check_inputs(args(a), 0.0)
+    assert _inputs_digest(args(a)) in _CHECKED
+    a.write_text("<net><edge id='a'")
+    assert _inputs_digest(args(a)) != _inputs_digest(args(b))
+    with pytest.raises(SumoError, match="a.net.xml"):
+        _check_inputs(args(a), 0.0)
