@@ -172,9 +172,21 @@ def _scalar(v: Any) -> bool:
 
 def load_sweep(path: str | Path) -> Sweep:
     """Parse and validate a sweep file; every problem is a one-line InputError naming it."""
-    from scenarios.config import default_scenario, load_scenario, parse_hhmm
-
     path = Path(path)
+    src = path.name
+    doc = _read_sweep_toml(path)
+    name, seeds, modes, until, until_s, base = _parse_sweep_table(src, doc["sweep"])
+    scenario = _base_scenario(src, path, base)
+    fixed = _value_items(src, doc, "set")
+    grid = _value_items(src, doc, "grid")
+    _check_grid(src, grid, fixed)
+    runs = _expand_runs(src, scenario, grid, fixed, seeds, modes, until, until_s)
+    return Sweep(name, src, base, tuple(seeds), tuple(modes), until,
+                 tuple((k, tuple(v)) for k, v in grid), tuple(fixed), tuple(runs))
+
+
+def _read_sweep_toml(path: Path) -> dict:
+    """The file's tables, checked for their names and kinds."""
     src = path.name
     try:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -192,7 +204,13 @@ def load_sweep(path: str | Path) -> Sweep:
             raise InputError(f"{src}: [{table}] expected a table, got {doc[table]!r}")
     if "sweep" not in doc:
         raise InputError(f"{src}: missing table [sweep]")
-    sw = doc["sweep"]
+    return doc
+
+
+def _parse_sweep_table(src: str, sw: dict):
+    """``[sweep]``: (name, seeds, modes, until, until_s, base), each checked."""
+    from scenarios.config import parse_hhmm
+
     unknown = [k for k in sw if k not in _SWEEP_KEYS]
     if unknown:
         raise InputError(f"{src}: [sweep] unknown key {unknown[0]!r} (known: {', '.join(_SWEEP_KEYS)})")
@@ -216,7 +234,7 @@ def load_sweep(path: str | Path) -> Sweep:
             or len(set(modes)) != len(modes)):
         raise InputError(f"{src}: [sweep] modes: expected a non-empty array of distinct "
                          f"{' / '.join(repr(m) for m in MODES)}, got {modes!r}")
-    until = sw.get("until")
+    until, until_s = sw.get("until"), None
     if until is not None:
         try:
             until_s = parse_hhmm(until)
@@ -225,29 +243,37 @@ def load_sweep(path: str | Path) -> Sweep:
     base = sw.get("base", "default")
     if not isinstance(base, str) or not base:
         raise InputError(f"{src}: [sweep] base: expected \"default\" or a scenario file, got {base!r}")
+    return name.strip(), seeds, modes, until, until_s, base
+
+
+def _base_scenario(src: str, path: Path, base: str):
+    """The scenario every run starts from: the built-in default or a file next to the sweep."""
+    from scenarios.config import default_scenario, load_scenario
+
     if base == "default":
-        scenario = default_scenario()
-    else:
-        base_path = (path.parent / base).resolve()
-        if not base_path.is_file():
-            raise InputError(f"{src}: [sweep] base: scenario file {base!r} not found (looked in {path.parent})")
-        try:
-            scenario = load_scenario(base_path)
-        except InputError as exc:
-            raise InputError(f"{src}: [sweep] base: {exc}") from None
+        return default_scenario()
+    base_path = (path.parent / base).resolve()
+    if not base_path.is_file():
+        raise InputError(f"{src}: [sweep] base: scenario file {base!r} not found (looked in {path.parent})")
+    try:
+        return load_scenario(base_path)
+    except InputError as exc:
+        raise InputError(f"{src}: [sweep] base: {exc}") from None
 
-    def check_keys(table: str) -> list[tuple[str, Any]]:
-        items = list(doc.get(table, {}).items())
-        for key, value in items:
-            if key in _RESERVED:
-                raise InputError(f"{src}: [{table}] {key}: the seed is not a grid key; use [sweep] seeds")
-            if isinstance(value, dict):
-                raise InputError(f"{src}: [{table}] {key}: expected a value, got a table "
-                                 f"(write dotted keys in quotes: \"fleet.buses\" = ...)")
-        return items
 
-    fixed = check_keys("set")
-    grid = check_keys("grid")
+def _value_items(src: str, doc: dict, table: str) -> list[tuple[str, Any]]:
+    """The (dotted key, value) pairs of ``[set]`` or ``[grid]``; no seed, no sub-tables."""
+    items = list(doc.get(table, {}).items())
+    for key, value in items:
+        if key in _RESERVED:
+            raise InputError(f"{src}: [{table}] {key}: the seed is not a grid key; use [sweep] seeds")
+        if isinstance(value, dict):
+            raise InputError(f"{src}: [{table}] {key}: expected a value, got a table "
+                             f"(write dotted keys in quotes: \"fleet.buses\" = ...)")
+    return items
+
+
+def _check_grid(src: str, grid: list, fixed: list) -> None:
     if not grid:
         raise InputError(f"{src}: [grid] needs at least one key (a list of values to sweep)")
     clash = [k for k, _ in grid if k in dict(fixed)]
@@ -259,14 +285,19 @@ def load_sweep(path: str | Path) -> Sweep:
         if len({json.dumps(v) for v in values}) != len(values):
             raise InputError(f"{src}: [grid] {key}: duplicate value in {values!r}")
 
+
+def _expand_runs(src: str, scenario, grid: list, fixed: list, seeds: list, modes: list,
+                 until, until_s) -> list[RunSpec]:
+    """Grid x seeds runs, each resolved to its full scenario; every override is checked alone
+    first, so a message names the offending value."""
     def resolve(table: str, overrides: dict[str, Any], what: str):
         try:
             return apply_overrides(scenario, overrides)
         except InputError as exc:
             raise InputError(f"{src}: [{table}] {what}: {_strip_source(str(exc), scenario)}") from None
 
-    # fixed overrides, then each value alone (so the message names the offending value)
-    base_sc = resolve("set", dict(fixed), ", ".join(k for k, _ in fixed)) if fixed else scenario
+    if fixed:
+        resolve("set", dict(fixed), ", ".join(k for k, _ in fixed))
     for key, values in grid:
         for v in values:
             resolve("grid", {**dict(fixed), key: v}, f"{key} = {v!r}")
@@ -286,9 +317,7 @@ def load_sweep(path: str | Path) -> Sweep:
     if len(set(ids)) != len(ids):  # e.g. two grid values that resolve to the same scenario
         dup = next(i for i in ids if ids.count(i) > 1)
         raise InputError(f"{src}: [grid] two grid points resolve to the same run ({dup})")
-    del base_sc
-    return Sweep(name.strip(), src, base, tuple(seeds), tuple(modes), until,
-                 tuple((k, tuple(v)) for k, v in grid), tuple(fixed), tuple(runs))
+    return runs
 
 
 def _check_until(src: str, until: str, until_s: float, scenario) -> None:
