@@ -407,7 +407,7 @@ def build_report(results: Path, fmt: str = "html") -> Path:
 
 def _write_report(results: Path, out: Path, fmt: str, summary: pd.DataFrame, failures: list,
                   meta: dict, axes: list[str], ignored: list) -> Path:
-
+    """The tables as CSV, the figures, and the report document (html or md) in ``out``."""
     cmp = compare_modes(summary, axes)
     need = fleet_needed(summary, axes)
     wape = wape_by_traffic(summary)
@@ -427,7 +427,18 @@ def _write_report(results: Path, out: Path, fmt: str, summary: pd.DataFrame, fai
     _plot_comparison(cmp, pts, pngs["comparison"])
     _plot_differences(cmp, pts, pngs["differences"])
     _plot_wape(wape, pngs["wape"])
+    title = str(meta.get("name", results.name))
+    sections = _report_sections(results, summary, failures, meta, ignored, cmp, need, wape, pred, pts, per_run)
+    if fmt == "md":
+        return _render_md(out, title, sections, pngs)
+    doc = _render_html(out, title, sections, pngs)
+    scratch.cleanup()
+    return doc
 
+
+def _report_sections(results: Path, summary: pd.DataFrame, failures: list, meta: dict, ignored: list,
+                     cmp, need, wape, pred, pts, per_run) -> list:
+    """The report's (title, items) sections; an item is a sentence, ("img", name) or ("table", frame)."""
     n_runs = summary["run_id"].nunique()
     expected = len(meta.get("runs", [])) or n_runs
     seeds = sorted(int(s) for s in summary["seed"].unique())
@@ -473,28 +484,34 @@ def _write_report(results: Path, out: Path, fmt: str, summary: pd.DataFrame, fai
             [{"file": str(p.relative_to(results)), "reason": why} for p, why in ignored]))]))
     if per_run is not None:
         sections.append(("Means per grid point and mode", [("table", per_run)]))
+    return sections
 
-    if fmt == "md":
-        parts = [f"# Sweep report: {meta.get('name', results.name)}"]
-        for title, items in sections:
-            parts.append(f"\n## {title}\n")
-            for it in items:
-                if isinstance(it, str):
-                    parts.append(("- " if title.startswith("Differences") else "") + it + "\n")
-                elif it[0] == "img":
-                    parts.append(f"![{it[1]}]({pngs[it[1]].name})\n")
-                else:
-                    parts.append(_md_table(it[1]) + "\n")
-        doc = out / "report.md"
-        doc.write_text("\n".join(parts))
-        return doc
+
+def _render_md(out: Path, title: str, sections: list, pngs: dict) -> Path:
+    parts = [f"# Sweep report: {title}"]
+    for heading, items in sections:
+        parts.append(f"\n## {heading}\n")
+        for it in items:
+            if isinstance(it, str):
+                parts.append(("- " if heading.startswith("Differences") else "") + it + "\n")
+            elif it[0] == "img":
+                parts.append(f"![{it[1]}]({pngs[it[1]].name})\n")
+            else:
+                parts.append(_md_table(it[1]) + "\n")
+    doc = out / "report.md"
+    doc.write_text("\n".join(parts))
+    return doc
+
+
+def _render_html(out: Path, title: str, sections: list, pngs: dict) -> Path:
+    """One self-contained page: the figures embedded as base64 PNGs."""
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>Sweep report: "
-             f"{html.escape(str(meta.get('name', results.name)))}</title><style>"
+             f"{html.escape(title)}</title><style>"
              "body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse;"
              "font-size:12px}td,th{border:1px solid #ccc;padding:2px 6px}img{max-width:100%}</style>"
-             f"</head><body><h1>Sweep report: {html.escape(str(meta.get('name', results.name)))}</h1>"]
-    for title, items in sections:
-        parts.append(f"<h2>{html.escape(title)}</h2>")
+             f"</head><body><h1>Sweep report: {html.escape(title)}</h1>"]
+    for heading, items in sections:
+        parts.append(f"<h2>{html.escape(heading)}</h2>")
         for it in items:
             if isinstance(it, str):
                 parts.append(f"<p>{html.escape(it)}</p>")
@@ -506,7 +523,6 @@ def _write_report(results: Path, out: Path, fmt: str, summary: pd.DataFrame, fai
     parts.append("</body></html>")
     doc = out / "report.html"
     doc.write_text("\n".join(parts))
-    scratch.cleanup()
     return doc
 
 
