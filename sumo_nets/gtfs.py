@@ -178,6 +178,30 @@ def read_gtfs(zip_path: os.PathLike | str) -> GtfsFeed:
         times or coordinates, or trips/stop_times referring to unknown ids.
     """
     src = Path(zip_path)
+    t, o = _read_tables(src)
+    stops = _stops_table(t["stops.txt"], src)
+    routes = t["routes.txt"]
+    if "route_short_name" not in routes.columns:
+        routes["route_short_name"] = ""
+    st = _stop_times_table(t["stop_times.txt"], src)
+    _check_references(src, st, stops, t["trips.txt"], routes)
+    st = st.sort_values(["trip_id", "stop_sequence"], kind="stable")
+    st = _expand_frequencies(st, o["frequencies.txt"], src)
+    st = st.sort_values(["trip_id", "stop_sequence"], kind="stable", ignore_index=True)
+    st = st.merge(stops[["stop_id", "stop_name", "stop_lon_deg", "stop_lat_deg"]],
+                  on="stop_id", how="left")
+    trips = _trips_table(st, t["trips.txt"], routes)
+    seq = st[["trip_id", "stop_sequence", "stop_id", "stop_name", "stop_lon_deg",
+              "stop_lat_deg", "arrival_time_s", "departure_time_s"]]
+    return GtfsFeed(
+        source=src, routes=routes, stops=stops, calendar=o["calendar.txt"],
+        calendar_dates=o["calendar_dates.txt"], frequencies=o["frequencies.txt"],
+        trips=trips, stop_sequences=seq,
+    )
+
+
+def _read_tables(src: Path) -> tuple[dict, dict]:
+    """(required tables, optional tables) of the zip, by file name."""
     if not src.is_file():
         raise InputError(f"{src}: file not found")
     try:
@@ -189,8 +213,10 @@ def read_gtfs(zip_path: os.PathLike | str) -> GtfsFeed:
         o = {n: _read(z, src, n, f, False) for n, f in _OPTIONAL.items()}
     if o["calendar.txt"].empty and o["calendar_dates.txt"].empty:  # no day has any service
         raise InputError(f"{src}: neither calendar.txt nor calendar_dates.txt (GTFS needs one of them)")
+    return t, o
 
-    stops = t["stops.txt"]
+
+def _stops_table(stops: pd.DataFrame, src: Path) -> pd.DataFrame:
     lon = _float_col(stops, "stop_lon", f"{src}: stops.txt")
     lat = _float_col(stops, "stop_lat", f"{src}: stops.txt")
     if (np.abs(lon) > 180).any() or (np.abs(lat) > 90).any():
@@ -198,8 +224,10 @@ def read_gtfs(zip_path: os.PathLike | str) -> GtfsFeed:
     stops = stops.assign(stop_lon_deg=lon, stop_lat_deg=lat)
     if "stop_name" not in stops.columns:
         stops["stop_name"] = ""
+    return stops
 
-    st = t["stop_times.txt"]
+
+def _stop_times_table(st: pd.DataFrame, src: Path) -> pd.DataFrame:
     where = f"{src}: stop_times.txt"
     st = pd.DataFrame({
         "trip_id": st["trip_id"],
@@ -211,27 +239,27 @@ def read_gtfs(zip_path: os.PathLike | str) -> GtfsFeed:
     # GTFS: either time may be given alone at a timepoint.
     st["arrival_time_s"] = st["arrival_time_s"].fillna(st["departure_time_s"])
     st["departure_time_s"] = st["departure_time_s"].fillna(st["arrival_time_s"])
+    return st
+
+
+def _check_references(src: Path, st: pd.DataFrame, stops: pd.DataFrame, trips_raw: pd.DataFrame,
+                      routes: pd.DataFrame) -> None:
+    """Every stop_id, trip_id and route_id referred to exists."""
+    where = f"{src}: stop_times.txt"
     unknown_stop = ~st["stop_id"].isin(set(stops["stop_id"]))
     if unknown_stop.any():
         raise InputError(f"{where}: stop_id {st.loc[unknown_stop, 'stop_id'].iloc[0]!r} not in stops.txt")
-    trips_raw = t["trips.txt"]
     unknown_trip = ~st["trip_id"].isin(set(trips_raw["trip_id"]))
     if unknown_trip.any():
         raise InputError(f"{where}: trip_id {st.loc[unknown_trip, 'trip_id'].iloc[0]!r} not in trips.txt")
-    routes = t["routes.txt"]
-    if "route_short_name" not in routes.columns:
-        routes["route_short_name"] = ""
     unknown_route = ~trips_raw["route_id"].isin(set(routes["route_id"]))
     if unknown_route.any():
         raise InputError(f"{src}: trips.txt: route_id {trips_raw.loc[unknown_route, 'route_id'].iloc[0]!r} "
                          "not in routes.txt")
 
-    st = st.sort_values(["trip_id", "stop_sequence"], kind="stable")
-    st = _expand_frequencies(st, o["frequencies.txt"], src)
-    st = st.sort_values(["trip_id", "stop_sequence"], kind="stable", ignore_index=True)
-    st = st.merge(stops[["stop_id", "stop_name", "stop_lon_deg", "stop_lat_deg"]],
-                  on="stop_id", how="left")
 
+def _trips_table(st: pd.DataFrame, trips_raw: pd.DataFrame, routes: pd.DataFrame) -> pd.DataFrame:
+    """One row per (expanded) trip: times, end stops, route and direction."""
     g = st.groupby("trip_id", sort=True)
     per_trip = pd.DataFrame({
         "template_trip_id": g["template_trip_id"].first(),
@@ -251,16 +279,9 @@ def read_gtfs(zip_path: os.PathLike | str) -> GtfsFeed:
         on="template_trip_id", how="left",
     ).merge(routes[["route_id", "route_short_name"]], on="route_id", how="left")
     trips["direction_id"] = pd.to_numeric(trips["direction_id"], errors="coerce").astype("Int64")
-    trips = trips[[
+    return trips[[
         "trip_id", "template_trip_id", "from_frequency", "route_id", "route_short_name",
         "direction_id", "service_id", "departure_time_s", "arrival_time_s",
         "first_stop_id", "last_stop_id", "n_stops",
     ]].sort_values(["route_id", "direction_id", "departure_time_s", "trip_id"],
                    ignore_index=True)
-    seq = st[["trip_id", "stop_sequence", "stop_id", "stop_name", "stop_lon_deg",
-              "stop_lat_deg", "arrival_time_s", "departure_time_s"]]
-    return GtfsFeed(
-        source=src, routes=routes, stops=stops, calendar=o["calendar.txt"],
-        calendar_dates=o["calendar_dates.txt"], frequencies=o["frequencies.txt"],
-        trips=trips, stop_sequences=seq,
-    )
