@@ -204,18 +204,7 @@ def import_osm(
         Missing input, unreadable PBF, or netconvert failing (message names the
         file and netconvert's first error line).
     """
-    inputs = _as_paths(osm_file)
-    if not inputs:
-        raise InputError("import_osm: no OSM file given")
-    typemaps = [Path(t) for t in (typemap_files or ())]
-    for f in inputs + typemaps:
-        if not f.is_file():
-            raise InputError(f"{f}: file not found")
-    if name is None:
-        name = inputs[0].name.split(".")[0] or "net"
-    if not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
-        raise InputError(f"import_osm: name {name!r} must be letters, digits, '_', '.', '-'")
-
+    inputs, typemaps, name = _check_import_inputs(osm_file, typemap_files, name)
     options = tuple(PT_OPTIONS) + tuple(str(o) for o in netconvert_options)
     # Type-map names go in the key too: their order matters to netconvert.
     key = _hash_inputs(inputs + typemaps, options + tuple(t.name for t in typemaps))
@@ -229,56 +218,68 @@ def import_osm(
     )
     if (final / _MANIFEST).is_file():
         return result
-
     root.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=f".{name}-", dir=root))
     try:
-        xml_inputs = []
-        for i, f in enumerate(inputs):
-            if f.name.endswith(".pbf"):
-                xml = work / f"input{i}.osm"
-                _pbf_to_osm(f, xml)
-                xml_inputs.append(xml)
-            else:
-                xml_inputs.append(f.resolve())
-        cmd = [
-            str(netconvert_path()),
-            "--osm-files", ",".join(str(p) for p in xml_inputs),
-            "--output-file", result.net_file.name,
-            "--ptstop-output", result.stops_file.name,
-            "--ptline-output", result.lines_file.name,
-            *options,
-        ]
-        if typemaps:
-            cmd += ["--type-files", ",".join(str(t.resolve()) for t in typemaps)]
-        proc = subprocess.run(
-            cmd, cwd=work, capture_output=True, text=True, env=sumo_tool_env(), check=False
-        )
-        produced = [work / result.net_file.name, work / result.stops_file.name,
-                    work / result.lines_file.name]
-        if proc.returncode != 0 or not all(p.is_file() for p in produced):
-            err = _first_error(proc.stderr + "\n" + proc.stdout)
-            raise InputError(f"{inputs[0]}: netconvert failed: {err}")
-        _normalise(produced[0])
-        _normalise(produced[1], drop_empty_lines=True)
-        _normalise(produced[2])
-        for p in work.glob("input*.osm"):
-            p.unlink()
-        (work / "netconvert.log").write_text(proc.stderr)
-        (work / _MANIFEST).write_text(
-            json.dumps(
-                {
-                    "inputs": [str(p) for p in inputs],
-                    "typemaps": [str(t) for t in typemaps],
-                    "options": list(options),
-                    "netconvert": _netconvert_version(),
-                    "key": key,
-                },
-                indent=1,
-            )
-        )
+        log = _run_netconvert(inputs, typemaps, options, work, result)
+        (work / "netconvert.log").write_text(log)
+        (work / _MANIFEST).write_text(json.dumps(
+            {"inputs": [str(p) for p in inputs], "typemaps": [str(t) for t in typemaps],
+             "options": list(options), "netconvert": _netconvert_version(), "key": key},
+            indent=1))
         publish_entry(work, final, _MANIFEST)
     finally:
         if work.exists():
             shutil.rmtree(work, ignore_errors=True)
     return result
+
+
+def _check_import_inputs(osm_file, typemap_files, name) -> tuple[list[Path], list[Path], str]:
+    """(OSM inputs, type maps, file prefix), every file present and the name plain."""
+    inputs = _as_paths(osm_file)
+    if not inputs:
+        raise InputError("import_osm: no OSM file given")
+    typemaps = [Path(t) for t in (typemap_files or ())]
+    for f in inputs + typemaps:
+        if not f.is_file():
+            raise InputError(f"{f}: file not found")
+    if name is None:
+        name = inputs[0].name.split(".")[0] or "net"
+    if not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
+        raise InputError(f"import_osm: name {name!r} must be letters, digits, '_', '.', '-'")
+    return inputs, typemaps, name
+
+
+def _run_netconvert(inputs: list[Path], typemaps: list[Path], options: tuple, work: Path,
+                    result: ImportedNetwork) -> str:
+    """netconvert in ``work`` (PBF converted to XML first); the outputs normalised in place.
+    Returns netconvert's log (stderr)."""
+    xml_inputs = []
+    for i, f in enumerate(inputs):
+        if f.name.endswith(".pbf"):
+            xml = work / f"input{i}.osm"
+            _pbf_to_osm(f, xml)
+            xml_inputs.append(xml)
+        else:
+            xml_inputs.append(f.resolve())
+    cmd = [
+        str(netconvert_path()),
+        "--osm-files", ",".join(str(p) for p in xml_inputs),
+        "--output-file", result.net_file.name,
+        "--ptstop-output", result.stops_file.name,
+        "--ptline-output", result.lines_file.name,
+        *options,
+    ]
+    if typemaps:
+        cmd += ["--type-files", ",".join(str(t.resolve()) for t in typemaps)]
+    proc = subprocess.run(cmd, cwd=work, capture_output=True, text=True, env=sumo_tool_env(), check=False)
+    produced = [work / result.net_file.name, work / result.stops_file.name, work / result.lines_file.name]
+    if proc.returncode != 0 or not all(p.is_file() for p in produced):
+        err = _first_error(proc.stderr + "\n" + proc.stdout)
+        raise InputError(f"{inputs[0]}: netconvert failed: {err}")
+    _normalise(produced[0])
+    _normalise(produced[1], drop_empty_lines=True)
+    _normalise(produced[2])
+    for p in work.glob("input*.osm"):
+        p.unlink()
+    return proc.stderr
