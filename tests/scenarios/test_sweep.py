@@ -177,12 +177,20 @@ def test_local_sweep_writes_one_file_per_run(local_out, tiny_file):
 
 @pytest.mark.sumo
 def test_dask_cluster_gives_the_same_results(local_out, tiny_file, tmp_path):
+    import shutil
+
     import distributed
 
+    # one of the two runs is copied from the local sweep (a finished run is skipped), so the
+    # cluster computes the other, which must equal the local one
+    out = tmp_path / "dask"
+    shutil.copytree(local_out, out)
+    sorted((out / "runs").glob("*.parquet"))[1].unlink()
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                                   dashboard_address=":0") as cluster:
-        assert main([str(tiny_file), "--out", str(tmp_path), "--scheduler", cluster.scheduler_address]) == 0
-    a, b = _comparable(local_out), _comparable(tmp_path)
+        assert main([str(tiny_file), "--out", str(out), "--scheduler", cluster.scheduler_address]) == 0
+    assert len(list((out / "runs").glob("*.parquet"))) == 2
+    a, b = _comparable(local_out), _comparable(out)
     pd.testing.assert_frame_equal(a[0], b[0])
     pd.testing.assert_frame_equal(a[1], b[1])
 
