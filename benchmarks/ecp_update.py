@@ -4,8 +4,9 @@ A 1,285-point, 8.725 km route with two intermediate stops and 30-60 km/h limits;
 at different positions along it, each with its own OnlineECP, stepped together as a
 co-simulation steps them. Prints JSON: median microseconds per ``OnlineECP.update`` (map
 matching included) and per ``predict_velocity`` + ``remaining_energy_j``, the median of the
-straightforward loop of eqs. (5)-(13) on the same states, the ratios, and the largest
-relative difference between the three results.
+straightforward loop of eqs. (5)-(13) on the same states, per state of
+``remaining_energy_batch_j`` over all sampled states in one call, the ratios, and the largest
+relative difference between the four results.
 
     python benchmarks/ecp_update.py [--buses 100] [--steps 200] [--loop-samples 100]
 """
@@ -28,6 +29,8 @@ from ecp.synthetic import Slowdown, drive_trace, paper_like_route  # noqa: E402
 
 TARGET_UPDATE_US = 10.0
 TARGET_SPEEDUP = 100.0
+#: issue 15: the full-profile API at least this many times the literal loop
+TARGET_PREDICT_SPEEDUP = 50.0
 
 
 def main(argv=None) -> int:
@@ -82,6 +85,17 @@ def main(argv=None) -> int:
         scale = max(abs(loop), 1.0)
         rel.append(max(abs(api - loop), abs(fast - loop)) / scale)
 
+    idx, spd, mas, _ = (np.array(c) for c in zip(*(states[s] for s in pick)))
+    batch = ecp.remaining_energy_batch_j(route, idx, spd, mas, params)  # compiles, untimed
+    batch_ns = []
+    for _ in range(5):
+        t0 = time.perf_counter_ns()
+        batch = ecp.remaining_energy_batch_j(route, idx, spd, mas, params)
+        batch_ns.append((time.perf_counter_ns() - t0) / idx.size)
+    for b, s in zip(batch, pick):
+        loop, _ = remaining_energy_loop_j(route, *states[s][:3], params)
+        rel.append(abs(b - loop) / max(abs(loop), 1.0))
+
     upd = float(np.median(update_ns)) / 1e3
     api = float(np.median(api_ns)) / 1e3
     loop = float(np.median(loop_ns)) / 1e3
@@ -95,10 +109,15 @@ def main(argv=None) -> int:
         "loop_median_us": round(loop, 1),
         "speedup_update_vs_loop": round(loop / upd, 1),
         "speedup_predict_vs_loop": round(loop / api, 1),
+        "batch_states": int(idx.size),
+        "batch_per_state_us": round(float(np.median(batch_ns)) / 1e3, 2),
+        "speedup_batch_vs_loop": round(loop / (float(np.median(batch_ns)) / 1e3), 1),
         "max_rel_diff_vs_loop": float(max(rel)),
         "target_update_us": TARGET_UPDATE_US, "target_speedup": TARGET_SPEEDUP,
         "meets_update_target": upd <= TARGET_UPDATE_US,
         "meets_speedup_target": loop / upd >= TARGET_SPEEDUP,
+        "target_predict_speedup": TARGET_PREDICT_SPEEDUP,
+        "meets_predict_speedup_target": loop / api >= TARGET_PREDICT_SPEEDUP,
         "meets_equality_target": max(rel) <= 1e-9,
         "python": platform.python_version(), "numpy": np.__version__,
     }

@@ -151,3 +151,107 @@ def free_suffix(v_seg, accel, dt, dd, grade, mass, meff, aero, cr, g_acc, aux,
         suffix[k] = acc
     return suffix, roll
 
+
+
+@njit(cache=True, nogil=True)
+def profile(distance, d, q, backward, a2, index, speed, accel_limit, decel_limit):
+    """Speeds [m/s] and arrival times [s] at points ``index..N-1``: eqs. (5)-(8) in one pass.
+
+    The same operations, in the same order, as :func:`ecp.velocity.predicted_speed_sq` and
+    :func:`ecp.energy.segment_kinematics` (``distance`` the route's own distances for the
+    segment lengths, ``d`` the tables' shifted ones for the cones)."""
+    n = d.size
+    m = n - index
+    v = np.empty(m)
+    t = np.empty(m)
+    v[0] = speed
+    t[0] = 0.0
+    v2 = speed * speed
+    d_i = d[index]
+    tri_coef = 1.0 / accel_limit - 1.0 / decel_limit
+    run_min = np.inf
+    time = 0.0
+    for j in range(index + 1, n):
+        if q[j] < run_min:
+            run_min = q[j]
+        env = min(a2 * d[j] + run_min, backward[j])
+        u = min(v2 + a2 * (d[j] - d_i), env)
+        if u < 0.0:
+            u = 0.0
+        vj = math.sqrt(u)
+        k = j - index
+        dd = distance[j] - distance[j - 1]
+        vsum = v[k - 1] + vj
+        dt = 2.0 * dd / (vsum if vsum > 1e-12 else 1e-12)
+        tri = math.sqrt(2.0 * dd * tri_coef)
+        if tri < dt:
+            dt = tri
+        time += dt
+        v[k] = vj
+        t[k] = time
+    return v, t
+
+
+@njit(cache=True, nogil=True)
+def segment_energies(distance, speed, grade, mass, meff, aero, cr, g_acc, aux, accel_limit,
+                     decel_limit, cells, v0, sv, smax, f0, sf, tmax, nf1):
+    """Energy of each segment of a profile [J] (n-1,): :func:`ecp.energy.segment_energy_j`
+    for a :class:`ecp.loss.LossMap`, in its operation order. ``grade`` of size 0: flat."""
+    m = distance.size - 1
+    out = np.empty(m)
+    flat = grade.size == 0
+    tri_coef = 1.0 / accel_limit - 1.0 / decel_limit
+    m_eff = meff * mass
+    roll_flat = cr * mass * g_acc
+    mg = mass * g_acc
+    for k in range(m):
+        dd = distance[k + 1] - distance[k]
+        vsum = speed[k] + speed[k + 1]
+        dt = 2.0 * dd / (vsum if vsum > 1e-12 else 1e-12)
+        tri = math.sqrt(2.0 * dd * tri_coef)
+        if tri < dt:
+            dt = tri
+        v = dd / dt
+        a = (speed[k + 1] - speed[k]) / dt
+        f = m_eff * a + aero * v * v
+        if flat:
+            f = f + roll_flat
+        else:
+            g = grade[k]
+            f = f + mg * (cr + g) * (1.0 / math.sqrt(1.0 + g * g))
+        s = (v - v0) * sv
+        s = min(max(s, 0.0), smax)
+        t = (f - f0) * sf
+        t = min(max(t, 0.0), tmax)
+        i = int(s)
+        j = int(t)
+        s -= i
+        t -= j
+        c = i * nf1 + j
+        loss = ((cells[c, 3] * t + cells[c, 2]) * s + cells[c, 0]) + cells[c, 1] * t
+        out[k] = (f * v + loss + aux) * dt
+    return out
+
+
+@njit(cache=True, nogil=True)
+def first_outside(values, lo, hi):
+    """Index of the first value not in [lo, hi] (NaN included), or -1 when all are."""
+    for k in range(values.size):
+        x = values[k]
+        if not (x >= lo and x <= hi):
+            return k
+    return -1
+
+
+@njit(cache=True, nogil=True)
+def remaining_energy_states(d, seg_len, q, backward, forward, triangle, roll, suffix,
+                            suffix_time, a2, indices, speeds, meff, aero, aux, cells, v0, sv,
+                            smax, f0, sf, tmax, nf1):
+    """E_remaining [J] of many (index, speed) states of one mass: :func:`remaining_energy`
+    for each, in one compiled call."""
+    out = np.empty(indices.size)
+    for s in range(indices.size):
+        out[s] = remaining_energy(d, seg_len, q, backward, forward, triangle, roll, suffix,
+                                  suffix_time, a2, indices[s], speeds[s], meff, aero, aux,
+                                  cells, v0, sv, smax, f0, sf, tmax, nf1)[0]
+    return out

@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _kernels
 from .errors import InputError
+from .loss import LossMap
 from .params import GRAVITY_MPS2, BusParams
 
 #: fastest speed accepted as an input [m/s] (216 km/h, far above any bus): beyond it a speed
@@ -15,6 +17,8 @@ MAX_MASS_KG = 1e5
 
 def check_mass_kg(mass_kg, where: str) -> None:
     """Raise a one-line InputError unless every mass is finite and in (0, MAX_MASS_KG] [kg]."""
+    if isinstance(mass_kg, (float, int)) and 0.0 < mass_kg <= MAX_MASS_KG:  # NaN fails
+        return
     m = np.asarray(mass_kg, dtype=float)
     if not np.all((m > 0.0) & (m <= MAX_MASS_KG)):  # NaN fails both comparisons
         bad = m.flat[int(np.argmin((m > 0.0) & (m <= MAX_MASS_KG)))] if m.size else m
@@ -23,11 +27,11 @@ def check_mass_kg(mass_kg, where: str) -> None:
 
 def check_speed_mps(speed_mps, where: str) -> None:
     """Raise a one-line InputError unless every speed is finite and in [0, MAX_SPEED_MPS] [m/s]."""
-    v = np.asarray(speed_mps, dtype=float)
-    ok = (v >= 0.0) & (v <= MAX_SPEED_MPS)
-    if not np.all(ok):
+    v = np.ascontiguousarray(speed_mps, dtype=float).reshape(-1)
+    bad = _kernels.first_outside(v, 0.0, MAX_SPEED_MPS)
+    if bad >= 0:
         raise InputError(f"{where}: speed_mps must be finite and in [0, {MAX_SPEED_MPS:g}] m/s, "
-                         f"got {float(v.flat[int(np.argmin(ok))])!r}")
+                         f"got {float(v[bad])!r}")
 
 
 def segment_kinematics(distance_m, speed_mps, accel_limit_mps2: float, decel_limit_mps2: float):
@@ -122,10 +126,55 @@ def segment_energy_j(distance_m, speed_mps, mass_kg: float, params: BusParams,
     """
     check_mass_kg(mass_kg, "segment_energy_j")
     check_speed_mps(speed_mps, "segment_energy_j")
+    if isinstance(params.loss, LossMap):
+        return _segment_energy_compiled(distance_m, speed_mps, float(mass_kg), params,
+                                        segment_grade)
+    return segment_energy_numpy_j(distance_m, speed_mps, mass_kg, params, segment_grade)
+
+
+def segment_energy_numpy_j(distance_m, speed_mps, mass_kg: float, params: BusParams,
+                           segment_grade=None) -> np.ndarray:
+    """:func:`segment_energy_j` by whole-array numpy calls [J], for any loss callable.
+
+    The statement of eqs. (9)-(12) that :func:`ecp._kernels.segment_energies` follows
+    operation by operation (tests hold the two bit-equal). No input checks.
+    """
     v_seg, accel, dt = segment_kinematics(distance_m, speed_mps, params.accel_limit_mps2,
                                           params.decel_limit_mps2)
     force = wheel_force_n(accel, v_seg, mass_kg, params, segment_grade)
     return inverter_power_w(v_seg, force, params) * dt
+
+
+def _segment_energy_compiled(distance_m, speed_mps, mass_kg: float, params: BusParams,
+                             segment_grade) -> np.ndarray:
+    """Per-segment energies [J] in one compiled pass (params.loss is a LossMap)."""
+    d = np.ascontiguousarray(distance_m, dtype=float)
+    v = np.ascontiguousarray(speed_mps, dtype=float)
+    if d.shape != v.shape or d.ndim != 1:
+        raise InputError(f"segment_energy_j: distance_m and speed_mps must be 1-D of equal "
+                         f"length, got {d.shape} and {v.shape}")
+    if d.size < 2:
+        return np.empty(0)
+    g = _NO_GRADE if segment_grade is None else _segment_grade(segment_grade, d.size - 1)
+    loss = params.loss
+    return _kernels.segment_energies(d, v, g, mass_kg, params.effective_mass_factor,
+                                     params.aero_coef_kg_per_m, params.rolling_coef,
+                                     GRAVITY_MPS2, params.aux_power_w, params.accel_limit_mps2,
+                                     params.decel_limit_mps2, loss._cells, *loss._grid_consts)
+
+
+_NO_GRADE = np.empty(0)
+
+
+def _segment_grade(segment_grade, n_segments: int) -> np.ndarray:
+    """The grades as a contiguous (n_segments,) array; a scalar applies to every segment."""
+    g = np.asarray(segment_grade, dtype=float)
+    if g.ndim == 0:
+        return np.full(n_segments, float(g))
+    if g.shape != (n_segments,):
+        raise InputError(f"segment_energy_j: segment_grade must have {n_segments} values "
+                         f"(one per segment), got shape {g.shape}")
+    return np.ascontiguousarray(g)
 
 
 def remaining_energy_j(profile, mass_kg: float, params: BusParams = BusParams()) -> float:
@@ -148,5 +197,10 @@ def remaining_energy_j(profile, mass_kg: float, params: BusParams = BusParams())
     check_speed_mps(profile.speed_mps, "remaining_energy_j")
     if profile.speed_mps.size < 2:
         return 0.0
-    return float(np.sum(segment_energy_j(profile.distance_m, profile.speed_mps, mass_kg, params,
-                                         profile.segment_grade)))
+    if isinstance(params.loss, LossMap):
+        e = _segment_energy_compiled(profile.distance_m, profile.speed_mps, float(mass_kg),
+                                     params, profile.segment_grade)
+    else:
+        e = segment_energy_numpy_j(profile.distance_m, profile.speed_mps, mass_kg, params,
+                                   profile.segment_grade)
+    return float(np.sum(e))

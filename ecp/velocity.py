@@ -7,6 +7,7 @@ from typing import Optional
 
 import numpy as np
 
+from . import _kernels
 from .energy import MAX_SPEED_MPS, segment_kinematics
 from .errors import InputError
 from .params import BusParams
@@ -78,6 +79,9 @@ def predict_velocity(route: Route, index: int, speed_mps: float,
     Envelope (2)-(4), forward pass (5) from :math:`v_I = v_v` (6), backward pass (7) from
     :math:`v_N = 0` down to point I+1, arrival times (8). The measured speed is kept at I
     even where it exceeds the envelope or the deceleration limit towards I+1.
+
+    One compiled pass over the points (:func:`ecp._kernels.profile`), bit-equal to the numpy
+    statement :func:`profile_numpy`.
     """
     n = route.n_points
     if not (0 <= int(index) < n):
@@ -88,10 +92,26 @@ def predict_velocity(route: Route, index: int, speed_mps: float,
                          f"got {speed_mps!r}")
     index = int(index)
     tables = prediction_tables(route, params)
-    speed = np.concatenate([[float(speed_mps)], np.sqrt(predicted_speed_sq(tables, index, speed_mps))])
-    _, _, dt = segment_kinematics(route.distance_m[index:], speed, params.accel_limit_mps2,
-                                  params.decel_limit_mps2)
-    time = np.concatenate([[0.0], np.cumsum(dt)])
+    speed, time = _kernels.profile(route.distance_m, tables.d_m, tables.q_m2ps2,
+                                   tables.backward_m2ps2, tables.accel2_mps2, index,
+                                   float(speed_mps), params.accel_limit_mps2,
+                                   params.decel_limit_mps2)
     grade = route.segment_grade()
     return VelocityProfile(route.distance_m[index:], speed, time,
                            None if grade is None else grade[index:], index)
+
+
+def profile_numpy(route: Route, index: int, speed_mps: float,
+                  params: BusParams = BusParams()) -> tuple[np.ndarray, np.ndarray]:
+    """(speed [m/s], time [s]) of :func:`predict_velocity` by whole-array numpy calls.
+
+    The vectorised statement of eqs. (5)-(8) that the compiled :func:`ecp._kernels.profile`
+    follows operation by operation; kept as its reference (tests hold the two bit-equal).
+    No input checks.
+    """
+    tables = prediction_tables(route, params)
+    speed = np.concatenate([[float(speed_mps)],
+                            np.sqrt(predicted_speed_sq(tables, index, speed_mps))])
+    _, _, dt = segment_kinematics(route.distance_m[index:], speed, params.accel_limit_mps2,
+                                  params.decel_limit_mps2)
+    return speed, np.concatenate([[0.0], np.cumsum(dt)])
