@@ -12,8 +12,8 @@ from scheduler.model import Instance
 
 
 #: how the static plan is solved: "auto" (MILP up to ``milp_max_trips`` trips, else the
-#: heuristic), "milp" or "heuristic"
-PLAN_METHODS = ("auto", "milp", "heuristic")
+#: large-neighbourhood search of :mod:`scheduler.lns`), "milp", "lns" or "heuristic"
+PLAN_METHODS = ("auto", "milp", "lns", "heuristic")
 #: bounds of the planner's safety margin: below 1 it would plan with less than the predicted
 #: energy, which is not a margin
 SAFETY_MARGIN_RANGE = (1.0, 3.0)
@@ -24,7 +24,7 @@ class StaticPlanConfig:
     """Knobs of the static planner (each field is a key of a scenario's ``[planning]`` table).
 
     safety_margin multiplies the ECP empty-road energy of every trip; milp_max_trips is the largest
-    instance handed to the MILP (the heuristic takes larger ones); max_gap_s drops connections with
+    instance handed to the MILP (the large-neighbourhood search takes larger ones); max_gap_s drops connections with
     longer idle gaps from the MILP to keep it sparse (None keeps all); arrival_buffer_soc is the SOC
     above soc_min every trip must end with (covers execution lags of a few time steps); method is
     one of :data:`PLAN_METHODS`. The checks here are the only ones: the scenario file layer maps
@@ -54,6 +54,12 @@ class StaticPlanConfig:
     energy_source: str = "ecp"
     running_time_percentile: float = 85.0
     energy_percentile: float = 95.0
+    # large-neighbourhood search (scheduler.lns), the planner above milp_max_trips: the iteration
+    # count fixes the plan for a seed; the time limit only cuts a run short on a slow machine
+    lns_iterations: int = 100
+    lns_time_limit_s: float = 55.0
+    lns_destroy_blocks: int = 3
+    lns_seed: int = 0
 
     def __post_init__(self) -> None:
         lo, hi = SAFETY_MARGIN_RANGE
@@ -65,6 +71,9 @@ class StaticPlanConfig:
                          ("milp_time_limit_s", 0.0 < self.milp_time_limit_s <= 86400.0),
                          ("milp_max_trips", self.milp_max_trips >= 0),
                          ("milp_node_limit", self.milp_node_limit >= 1),
+                         ("lns_iterations", self.lns_iterations >= 0),
+                         ("lns_time_limit_s", 0.0 < self.lns_time_limit_s <= 86400.0),
+                         ("lns_destroy_blocks", self.lns_destroy_blocks >= 1),
                          ("fleet_weight_eur", self.fleet_weight_eur >= 0.0)):
             if not ok:
                 raise InputError(f"{name}: out of range, got {getattr(self, name)!r}")

@@ -159,7 +159,7 @@ BAD = {
     "planning margin below 1": (("buses = 2", "buses = 2\n[planning]\nsafety_margin = 0.9"),
                                 r"x\.toml: \[planning\] safety_margin: must be in \[1, 3\], got 0\.9$"),
     "planning method": (("buses = 2", "buses = 2\n[planning]\nmethod = \"magic\""),
-                        r"x\.toml: \[planning\] method: expected one of auto, milp, heuristic, got 'magic'$"),
+                        r"x\.toml: \[planning\] method: expected one of auto, milp, lns, heuristic, got 'magic'$"),
     "charger CV thresholds differ": (("[fleet]", "[[chargers]]\nid = \"a\"\nlocation = \"ADL\"\npower_kw = 50\n"
                                       "[[chargers]]\nid = \"b\"\nlocation = \"B\"\npower_kw = 50\n"
                                       "cv_threshold_soc = 0.7\n[fleet]"),
