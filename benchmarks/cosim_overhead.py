@@ -1,13 +1,16 @@
 """Cost of the co-simulation on top of SUMO, both measured in the same run.
 
-The built-in Adlershof network in light traffic with 20+ buses on its lines (departures every
-few minutes so that about 20 drive at once). Run 1: the whole co-simulation (SUMO with
-subscriptions, the plant for every bus, one OnlineECP per bus, trip records and the per-step
-trace). Run 2: bare SUMO with the same background traffic and the same bus departures, stepped
-with nothing read back. Prints JSON with both wall times (step loops only, start-up excluded)
-and their ratio.
+The built-in Adlershof network in light traffic with N buses on its lines, departing every
+``--headway-s`` (default: 60 s, or closer so that all N depart within the first 60 % of the
+run, 24 buses at 60 s over 40 min). Run 1: the whole co-simulation (SUMO with subscriptions, the plant for every bus, one
+OnlineECP per bus, trip records and the per-step trace); run 1b the same without the trace
+(``--skip-untraced`` leaves it out); run 2: bare SUMO with the same background traffic and the
+same bus departures, stepped with nothing read back. Prints JSON with the wall times (step
+loops only, start-up excluded) and their ratios, all measured in the same run. The issue-15
+goal is a ratio of at most 1.15 up to 24 buses and 1.3 beyond (200 buses).
 
-    python benchmarks/cosim_overhead.py [--buses 24] [--minutes 40] [--seed 1]
+    python benchmarks/cosim_overhead.py [--buses 24|100|200] [--minutes 40] [--seed 1]
+                                        [--headway-s S] [--repeat 1] [--skip-untraced]
 """
 from __future__ import annotations
 
@@ -22,6 +25,18 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 TARGET_RATIO = 1.15
+#: the goal beyond 24 buses (issue 15: at most 1.3x bare SUMO at 200 buses)
+TARGET_RATIO_LARGE = 1.3
+
+
+def target_ratio(n_buses: int) -> float:
+    """The issue-15 goal for a fleet of ``n_buses``: 1.15 up to 24 buses, 1.3 beyond."""
+    return TARGET_RATIO if n_buses <= 24 else TARGET_RATIO_LARGE
+
+
+def default_headway_s(n_buses: int, minutes: float) -> float:
+    """60 s, or closer so that all buses depart within the first 60 % of the run [s]."""
+    return min(60.0, 0.6 * minutes * 60.0 / n_buses)
 
 
 def departures(lines, n_buses, begin_s, headway_s):
@@ -72,6 +87,19 @@ def run_bare(built, deps, begin_s, end_s, seed, work, demand_file):
         return time.perf_counter() - t0, steps
 
 
+def bad_arguments(args) -> str:
+    """The first problem with the command line, or "" (main prints it and exits 2)."""
+    if args.buses < 1:
+        return f"--buses must be >= 1, got {args.buses}"
+    if not 0.0 < args.minutes <= 24 * 60:
+        return f"--minutes must be in (0, 1440], got {args.minutes:g}"
+    if args.repeat < 1:
+        return f"--repeat must be >= 1, got {args.repeat}"
+    if args.headway_s is not None and not args.headway_s > 0.0:
+        return f"--headway-s must be > 0, got {args.headway_s:g}"
+    return ""
+
+
 def main(argv=None) -> int:
     from sumo_nets.build import build_network
 
@@ -80,19 +108,28 @@ def main(argv=None) -> int:
     ap.add_argument("--minutes", type=float, default=40.0)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--headway-s", type=float, default=None)
+    ap.add_argument("--skip-untraced", action="store_true")
     args = ap.parse_args(argv)
+    problem = bad_arguments(args)
+    if problem:
+        print(f"cosim_overhead: {problem}", file=sys.stderr)
+        return 2
+    headway = args.headway_s or default_headway_s(args.buses, args.minutes)
     built = build_network("adlershof")
     begin = 7 * 3600.0
     end = begin + args.minutes * 60.0
-    deps = departures(("X1", "X2", "X3"), args.buses, begin + 10.0, 60.0)
+    deps = departures(("X1", "X2", "X3"), args.buses, begin + 10.0, headway)
     runs = []
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(max(args.repeat, 1)):
             work = Path(tmp) / f"r{r}"
             cosim, steps, peak, mean_active, demand, sumo_in = run_cosim(
                 built, deps, begin, end, args.seed, work / "cosim", 1.0)
-            cosim_nt, _, _, _, _, sumo_in_nt = run_cosim(built, deps, begin, end, args.seed,
-                                                          work / "cosim_nt", 0.0)
+            cosim_nt, sumo_in_nt = cosim, sumo_in
+            if not args.skip_untraced:
+                cosim_nt, _, _, _, _, sumo_in_nt = run_cosim(built, deps, begin, end, args.seed,
+                                                              work / "cosim_nt", 0.0)
             bare, _ = run_bare(built, deps, begin, end, args.seed, work, demand.file)
             runs.append(dict(bare=bare, cosim=cosim, cosim_nt=cosim_nt, in_run=cosim / sumo_in,
                              in_run_nt=cosim_nt / sumo_in_nt, ratio=cosim / bare,
@@ -104,6 +141,7 @@ def main(argv=None) -> int:
     out = {
         "benchmark": "cosim_overhead", "network": "adlershof", "traffic": "light",
         "background_trips": demand.n_trips, "buses": args.buses, "seed": args.seed,
+        "headway_s": round(headway, 2), "untraced_run": not args.skip_untraced,
         "simulated_s": args.minutes * 60.0, "steps": steps, "repeats": len(runs),
         "buses_driving_peak": peak, "buses_driving_mean": round(mean_active, 1),
         "bare_sumo_s": round(med["bare"], 3), "cosim_s": round(med["cosim"], 3),
@@ -115,7 +153,8 @@ def main(argv=None) -> int:
         "overhead_vs_bare_per_step_ms": round(med["over_bare"], 3),
         "overhead_in_run_per_step_ms": round(med["over"], 3),
         "overhead_in_run_per_step_without_trace_ms": round(med["over_nt"], 3),
-        "target_ratio": TARGET_RATIO, "meets_target": med["ratio"] <= TARGET_RATIO,
+        "target_ratio": target_ratio(args.buses),
+        "meets_target": med["ratio"] <= target_ratio(args.buses),
     }
     print(json.dumps(out, indent=2))
     return 0
