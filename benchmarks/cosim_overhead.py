@@ -2,8 +2,9 @@
 
 The built-in Adlershof network in light traffic with N buses on its lines, departing every
 ``--headway-s`` (default: 60 s, or closer so that all N depart within the first 60 % of the
-run, 24 buses at 60 s over 40 min). Run 1: the whole co-simulation (SUMO with subscriptions, the plant for every bus, one
-OnlineECP per bus, trip records and the per-step trace); run 1b the same without the trace
+run; 24 buses over 40 min: 60 s). Run 1: the whole co-simulation (SUMO with subscriptions,
+the plant for every bus, one OnlineECP per bus, trip records and the per-step trace); run 1b
+the same without the trace
 (``--skip-untraced`` leaves it out); run 2: bare SUMO with the same background traffic and the
 same bus departures, stepped with nothing read back. Prints JSON with the wall times (step
 loops only, start-up excluded) and their ratios, all measured in the same run. The issue-15
@@ -138,6 +139,10 @@ def main(argv=None) -> int:
                              over_bare=(cosim - bare) / steps * 1e3,
                              over_nt=(cosim_nt - sumo_in_nt) / steps * 1e3))
     med = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+
+    def untraced(value):  # None where --skip-untraced left the run out
+        return None if args.skip_untraced else round(value, 3)
+
     out = {
         "benchmark": "cosim_overhead", "network": "adlershof", "traffic": "light",
         "background_trips": demand.n_trips, "buses": args.buses, "seed": args.seed,
@@ -145,14 +150,14 @@ def main(argv=None) -> int:
         "simulated_s": args.minutes * 60.0, "steps": steps, "repeats": len(runs),
         "buses_driving_peak": peak, "buses_driving_mean": round(mean_active, 1),
         "bare_sumo_s": round(med["bare"], 3), "cosim_s": round(med["cosim"], 3),
-        "cosim_without_trace_s": round(med["cosim_nt"], 3),
+        "cosim_without_trace_s": untraced(med["cosim_nt"]),
         "sumo_step_in_cosim_s": round(med["sumo_in"], 3),
-        "ratio": round(med["ratio"], 3), "ratio_without_trace": round(med["ratio_nt"], 3),
+        "ratio": round(med["ratio"], 3), "ratio_without_trace": untraced(med["ratio_nt"]),
         "ratio_in_run": round(med["in_run"], 3),
-        "ratio_in_run_without_trace": round(med["in_run_nt"], 3),
+        "ratio_in_run_without_trace": untraced(med["in_run_nt"]),
         "overhead_vs_bare_per_step_ms": round(med["over_bare"], 3),
         "overhead_in_run_per_step_ms": round(med["over"], 3),
-        "overhead_in_run_per_step_without_trace_ms": round(med["over_nt"], 3),
+        "overhead_in_run_per_step_without_trace_ms": untraced(med["over_nt"]),
         "target_ratio": target_ratio(args.buses),
         "meets_target": med["ratio"] <= target_ratio(args.buses),
     }

@@ -112,16 +112,19 @@ class _Search:
         for ch, s, e, _, _ in slots:
             self.occ[ch, int(s):int(np.ceil(e))] += delta
 
-    def simulate(self, trips: list[int], strand: bool = True):
+    def simulate(self, trips: list[int], strand: bool = True, start: int = 0,
+                 energy_j: float | None = None):
         """Start energies [J] and slots of a block with greedy charging, or None if infeasible.
 
         With ``strand`` a block is also refused if its bus ends away from a charger with less
         than any later trip from there needs (it could only be used again after a detour to
-        the depot). The slots are marked in the occupancy; the caller has
-        removed the block's own earlier slots."""
-        e = float(self.pull[trips[0]])
+        the depot). The slots are marked in the occupancy; the caller has removed the block's
+        own earlier slots. With ``start`` > 0 the simulation begins at that trip with
+        ``energy_j`` [J] (an unchanged prefix); the energies returned are from there on."""
+        e = float(self.pull[trips[0]]) if energy_j is None else energy_j
         starts, slots = [], []
-        for k, i in enumerate(trips):
+        for k in range(start, len(trips)):
+            i = trips[k]
             if e < self.lb[i]:
                 self.release(slots)
                 return None
@@ -190,14 +193,10 @@ class _Search:
             ranked.append((idle_in, b, p))
         ranked.sort()
         for _, b, p in ranked:
-            trips = self.blocks[b][:p] + [j] + self.blocks[b][p:]
-            self.release(self.slots[b])
-            out = self.simulate(trips)
-            if out is not None:
-                self.blocks[b] = trips
-                self.starts[b], self.slots[b] = out
+            if p > 0 and self._start_bound_j(b, p, j) < self.lb[j]:
+                continue  # even the most charging cannot bring the bus up to trip j
+            if self._insert_at(b, p, j):
                 return
-            self.hold(self.slots[b])
         out = self.simulate([j], strand=False)
         if out is None:
             raise InputError(f"trip {self.inst.timetable.trips[j].trip_id}: cannot be served even by "
@@ -205,6 +204,35 @@ class _Search:
         self.blocks.append([j])
         self.starts.append(out[0])
         self.slots.append(out[1])
+
+    def _start_bound_j(self, b: int, p: int, j: int) -> float:
+        """Most energy the bus of block b can have at the start of j after its trip p-1 [J]."""
+        before = self.blocks[b][p - 1]
+        dh, ch, cs, ce, pre, via, rate, cap = self.arcs[(before, j)]
+        e_end = self.starts[b][p - 1] - float(self.energy[before])
+        best = e_end - dh
+        if ch >= 0 and e_end - pre >= self.soc_min_j:
+            best = max(best, e_end - via + min(rate * (ce - cs), max(cap - (e_end - pre), 0.0)))
+        return best
+
+    def _insert_at(self, b: int, p: int, j: int) -> bool:
+        """Put trip j at position p of block b if the block stays feasible; re-simulates from
+        the trip before p (the prefix, its energies and slots, are unchanged)."""
+        old = self.blocks[b]
+        trips = old[:p] + [j] + old[p:]
+        prefix = set(old[1:p])
+        keep = [x for x in self.slots[b] if x[4] in prefix]
+        redo = [x for x in self.slots[b] if x[4] not in prefix]
+        self.release(redo)
+        start = max(p - 1, 0)
+        out = self.simulate(trips, start=start, energy_j=self.starts[b][start] if p > 0 else None)
+        if out is None:
+            self.hold(redo)
+            return False
+        self.blocks[b] = trips
+        self.starts[b] = self.starts[b][:start] + out[0]
+        self.slots[b] = keep + out[1]
+        return True
 
     def snapshot(self):
         return (tuple([list(x) for x in part] for part in (self.blocks, self.starts, self.slots))
