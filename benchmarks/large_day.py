@@ -3,13 +3,14 @@
 A synthetic 1,496-trip day (8 lines, 05:00-24:00, both directions every 730 s, 40 min trips,
 the large day of benchmarks/replan.py). ``--day tight`` (default) makes it energy-tight:
 2.5 kWh/km on 150 kWh packs, so a bus needs a terminal charge every round trip and the
-best-fit heuristic runs buses flat; ``--day base`` keeps 1.3 kWh/km on 288 kWh packs. Prints
+best-fit heuristic runs buses flat; ``--day moderate`` 1.8 kWh/km on 150 kWh (a bus needs one
+longer charge in the day); ``--day base`` keeps 1.3 kWh/km on 288 kWh packs. Prints
 trips, the lower bound (max of overlap and energy bounds), fleet and seconds of the
 large-neighbourhood search (``scheduler.lns``) and of the best-fit heuristic measured in the
 same run, the gaps to the bound in percent, and whether the search met the issue-15 goal
 (within 5 % of the bound in at most 60 s).
 
-    python benchmarks/large_day.py [--day tight|base] [--iterations 100] [--seed 0]
+    python benchmarks/large_day.py [--day tight|moderate|base] [--iterations 100] [--seed 0]
                                    [--time-limit-s 55]
 """
 
@@ -31,7 +32,8 @@ from scheduler.synthetic import synthetic_instance  # noqa: E402
 
 TARGET_GAP_PERCENT = 5.0
 TARGET_SECONDS = 60.0
-DAYS = {"tight": dict(kwh_per_km=2.5, battery=BatterySpec(capacity_j=150 * 3.6e6)), "base": {}}
+DAYS = {"tight": dict(kwh_per_km=2.5, battery=BatterySpec(capacity_j=150 * 3.6e6)),
+        "moderate": dict(kwh_per_km=1.8, battery=BatterySpec(capacity_j=150 * 3.6e6)), "base": {}}
 
 
 def _args(argv):
