@@ -144,8 +144,10 @@ def remaining_energy_batch_j(route: Route, index, speed_mps, mass_kg,
     free = _free_profile(route, params)
     loss = (params.loss._cells,) + params.loss._grid_consts
     masses, group = np.unique(m, return_inverse=True)
+    order = np.argsort(group.reshape(-1), kind="stable")
+    bounds = np.searchsorted(group.reshape(-1)[order], np.arange(masses.size + 1))
     for g, mass in enumerate(masses):
-        sel = np.flatnonzero(group.reshape(-1) == g)
+        sel = order[bounds[g]:bounds[g + 1]]
         suffix, roll = _kernels.free_suffix(*free.kinematics, float(mass),
                                             params.effective_mass_factor,
                                             params.aero_coef_kg_per_m, params.rolling_coef,
