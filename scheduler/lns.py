@@ -79,7 +79,8 @@ class _Search:
         self.starts: list[list[float]] = []  # per block: energy at the start of each trip [J]
         # plugs in use per charger and second: a slot [s, e) holds the seconds floor(s) ..
         # ceil(e) - 1, so two slots that overlap in time share a second (never under-counts)
-        horizon = int(np.ceil(max(self.dep.max(), self.arr.max()))) + 2
+        self.t0_s = int(np.floor(min(self.dep.min(), self.arr.min())))
+        horizon = int(np.ceil(max(self.dep.max(), self.arr.max()))) - self.t0_s + 2
         self.occ = np.zeros((len(instance.chargers), horizon), dtype=np.int16)
 
     # ----------------------------------------------------------------- connections
@@ -106,11 +107,16 @@ class _Search:
     # ----------------------------------------------------------------- energy
     def plug_free(self, charger: int, s: float, e: float) -> bool:
         """Fewer than ``points`` slots overlap [s, e) at every instant."""
-        return int(self.occ[charger, int(s):int(np.ceil(e))].max()) < self.points[charger]
+        return int(self.occ[charger, self._seconds(s, e)].max()) < self.points[charger]
+
+    def _seconds(self, s: float, e: float) -> slice:
+        """The occupancy columns of the slot [s, e): at least one."""
+        lo = int(np.floor(s)) - self.t0_s
+        return slice(lo, max(int(np.ceil(e)) - self.t0_s, lo + 1))
 
     def _mark(self, slots, delta: int) -> None:
         for ch, s, e, _, _ in slots:
-            self.occ[ch, int(s):int(np.ceil(e))] += delta
+            self.occ[ch, self._seconds(s, e)] += delta
 
     def simulate(self, trips: list[int], strand: bool = True, start: int = 0,
                  energy_j: float | None = None):
@@ -145,7 +151,7 @@ class _Search:
                     end = cs + added / rate
                     if self.plug_free(ch, cs, end):
                         slots.append((ch, cs, end, added, trips[k + 1]))
-                        self.occ[ch, int(cs):int(np.ceil(end))] += 1
+                        self.occ[ch, self._seconds(cs, end)] += 1
                         e = e_ch
         last = trips[-1]
         if strand and e - self.energy[last] < self.end_need_j[last]:
