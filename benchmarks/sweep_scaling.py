@@ -1,13 +1,15 @@
-"""Sweep throughput on 1 and 2 local workers, same small sweep, measured in the same run.
+"""Sweep throughput against the number of dask workers, through a scheduler address.
 
-    python benchmarks/sweep_scaling.py [--runs 4] [--until 06:20]
+    python benchmarks/sweep_scaling.py [--runs 100] [--workers 1,2] [--until 06:10] [--modes static]
 
-Runs a sweep of ``--runs`` grid points (charger power values) x 1 seed of the default
-scenario cut at ``--until`` twice into fresh directories, with 1 and with 2 workers, through
-the same :func:`scenarios.sweep.run_sweep` the command uses (cluster start-up included, as a
-user sees it). Prints JSON: wall time and runs per minute for each, and the scaling
-efficiency throughput_2 / (2 x throughput_1) (1.0: perfect; the 2-worker cluster also starts
-one more process). Other load on the machine lowers both numbers.
+For each worker count W it starts a ``distributed.LocalCluster`` of W single-threaded worker
+processes and submits the same sweep (``--runs`` seeds of the default scenario cut at
+``--until``) to it by its address, exactly as ``python -m scenarios.sweep FILE --scheduler
+tcp://HOST:PORT`` does on a real cluster; each worker count writes a fresh directory. Prints
+JSON: wall time, runs per minute per worker count, and the efficiency
+throughput_W / (W x throughput_1) (1.0: perfect). Cluster start-up is outside the timing (a
+real cluster is already up); result writing is inside. Other load on the machine lowers the
+numbers; ``cpus`` and the load averages are printed with them.
 """
 from __future__ import annotations
 
@@ -24,31 +26,70 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from scenarios.sweep import load_sweep, run_sweep  # noqa: E402
 
 
+def _workers(text: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of integers, got {text!r}") from None
+    if not values or any(v < 1 for v in values):
+        raise argparse.ArgumentTypeError(f"expected worker counts >= 1, got {text!r}")
+    return values
+
+
+def _runs(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if not 1 <= n <= 10000:
+        raise argparse.ArgumentTypeError(f"expected 1 to 10000 runs, got {n}")
+    return n
+
+
+def sweep_file(folder: Path, runs: int, until: str, modes: list[str]) -> Path:
+    """A sweep of ``runs`` seeds (one grid point) of the default scenario."""
+    f = folder / "scaling.toml"
+    f.write_text(f'[sweep]\nname = "scaling"\nseeds = {list(range(1, runs + 1))}\nuntil = "{until}"\n'
+                 f"modes = {json.dumps(modes)}\n"
+                 '[grid]\n"chargers.power_kw" = [300.0]\n'
+                 '[set]\n"outputs.trace_every_s" = 30.0\n')
+    return f
+
+
 def main(argv=None) -> int:
+    import distributed
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=4)
-    ap.add_argument("--until", default="06:20")
+    ap.add_argument("--runs", type=_runs, default=100, help="runs of the sweep (default: 100)")
+    ap.add_argument("--workers", type=_workers, default=[1, 2], help="worker counts, e.g. 1,2,4 (default: 1,2)")
+    ap.add_argument("--until", default="06:10", help="serve trips departing before HH:MM (default: 06:10)")
+    ap.add_argument("--modes", default="static", help="static, dynamic or static,dynamic (default: static)")
     args = ap.parse_args(argv)
-    powers = [100.0 + 25.0 * k for k in range(args.runs)]
+    modes = args.modes.split(",")
     with tempfile.TemporaryDirectory(prefix="sweep-scaling-") as tmp:
-        f = Path(tmp) / "scaling.toml"
-        f.write_text(f'[sweep]\nname = "scaling"\nseeds = [1]\nuntil = "{args.until}"\n'
-                     f'[grid]\n"chargers.power_kw" = {powers}\n'
-                     '[set]\n"outputs.trace_every_s" = 10.0\n')
-        sweep = load_sweep(f)
-        result = {"runs": len(sweep.runs), "until": args.until, "cpus": os.cpu_count(),
-                  "load_avg_1min_before": os.getloadavg()[0]}
-        for workers in (1, 2):
-            t0 = time.perf_counter()
-            counts = run_sweep(sweep, Path(tmp) / f"w{workers}", workers=workers, progress=False)
-            wall = time.perf_counter() - t0
+        try:
+            sweep = load_sweep(sweep_file(Path(tmp), args.runs, args.until, modes))
+        except Exception as exc:  # a bad --until or --modes: one line, exit 2
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        result = {"runs": len(sweep.runs), "until": args.until, "modes": modes, "cpus": os.cpu_count(),
+                  "load_avg_1min_before": round(os.getloadavg()[0], 2), "by_workers": []}
+        for w in args.workers:
+            with distributed.LocalCluster(n_workers=w, threads_per_worker=1, processes=True,
+                                          dashboard_address=":0") as cluster:
+                t0 = time.perf_counter()
+                counts = run_sweep(sweep, Path(tmp) / f"w{w}", scheduler=cluster.scheduler_address,
+                                   progress=False)
+                wall = time.perf_counter() - t0
             if counts["finished"] != len(sweep.runs):
-                print(json.dumps({"error": f"{counts['failed']} runs failed", **counts}))
-                return 1
-            result[f"wall_s_{workers}"] = round(wall, 1)
-            result[f"runs_per_min_{workers}"] = round(60.0 * len(sweep.runs) / wall, 3)
-        result["scaling_efficiency"] = round(result["runs_per_min_2"] / (2 * result["runs_per_min_1"]), 3)
-        result["load_avg_1min_after"] = os.getloadavg()[0]
+                print(json.dumps({"error": f"{counts['failed']} runs failed", "workers": w, **counts}))
+                return 3
+            result["by_workers"].append({"workers": w, "wall_s": round(wall, 1),
+                                         "runs_per_min": round(60.0 * len(sweep.runs) / wall, 3)})
+        base = result["by_workers"][0]
+        for row in result["by_workers"]:
+            row["efficiency"] = round(row["runs_per_min"] / (row["workers"] / base["workers"] * base["runs_per_min"]), 3)
+        result["load_avg_1min_after"] = round(os.getloadavg()[0], 2)
     print(json.dumps(result, indent=2))
     return 0
 
