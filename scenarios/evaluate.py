@@ -3,15 +3,24 @@
     python -m scenarios.evaluate [--network adlershof] [--lines X1,X2,X3]
         [--levels none,light,medium,heavy] [--seeds 3] [--start 07:00] [--window-min 30]
         [--headway-min 10] [--history-seeds 4] [--history-level LEVEL] [--ambient-c 0]
-        [--no-signal-prior] [--ablate NAME[,NAME...]] [--workers N] [--out DIR]
+        [--no-signal-prior] [--ablate NAME[,NAME...]] [--plant MODEL]
+        [--history-ablate NAME[,NAME...]] [--history-plant MODEL] [--workers N] [--out DIR]
 
 Every run starts the lines' round trips every ``headway`` for ``window`` minutes in the
 morning peak, one fresh bus per trip, in the named background traffic, and records every
 trip's on-line predictions. Writes ``trips.parquet`` (one row per trip), ``wape_by_level.csv``
 and ``wape_by_level.png`` (mean and p95 WAPE per level against a constant-kWh/km baseline and
 the paper's 3.1 %), ``fig6_<level>.png`` / ``fig7_<level>.png`` for one trip per level, and
-``runs/<level>-s<seed>.parquet`` as each run finishes (a re-run skips those; a failed run is
-recorded in ``failures.csv`` and the others go on).
+``runs/<level>-s<seed>[-<condition>].parquet`` as each run finishes (a re-run skips those; a
+failed run is recorded in ``failures.csv`` and the others go on). ``<condition>`` names what
+differs from the default day (``ablate-driver+noise``, ``mmpevem``, ...), so runs of
+different conditions can share one ``runs/`` directory.
+
+``--plant MODEL`` picks the truth (``testbed``, SUMO's ``mmpevem`` or ``sumo_energy``, see
+:mod:`scenarios.plant.external`). ``--history-level`` / ``--history-ablate`` /
+``--history-plant`` make the history runs the modes learn from a different day than the
+evaluated one (a changed day: another traffic level, driver, regeneration, passengers or
+truth); by default the history runs share the evaluated runs' conditions.
 
 The baseline predicts E_trip(d) = E_consumed(d) + r (L - d) with r the mean kWh/km of the
 line's trips in this very evaluation: the best any constant rate could do, so the comparison
@@ -48,6 +57,7 @@ from scenarios.live_traffic import LiveTraffic, line_edges_of, usual_bus_times_s
 from scenarios.modes import signal_prior_of
 from scenarios.outputs import preflight_output_dir
 from scenarios.plant import FleetDistributions, PassengerDemand, SensorParams, ablate, parse_ablations
+from scenarios.plant.external import PLANT_MODELS
 from sumo_nets.build import build_network
 
 PAPER_WAPE_PERCENT = 3.1
@@ -105,12 +115,22 @@ class RunSpec:
     out: Path
     history: bool = False  #: a run of "recent trips" the modes learn from, not evaluated
     ambient_temperature_c: float = 0.0
-    #: sources of error switched off (``scenarios.plant.ablation``), history runs included
+    #: sources of error switched off (``scenarios.plant.ablation``)
     ablate: tuple[str, ...] = ()
+    #: the truth: ``scenarios.plant.external.PLANT_MODELS``
+    plant_model: str = "testbed"
+
+    @property
+    def condition(self) -> str:
+        """What differs from the default day, "" for none (``ablate-a+b``, ``mmpevem``)."""
+        parts = ([f"ablate-{'+'.join(self.ablate)}"] if self.ablate else []) + (
+            [self.plant_model] if self.plant_model != "testbed" else [])
+        return "-".join(parts)
 
     @property
     def name(self) -> str:
-        return f"{self.level}-{'h' if self.history else 's'}{self.seed}"
+        base = f"{self.level}-{'h' if self.history else 's'}{self.seed}"
+        return f"{base}-{self.condition}" if self.condition else base
 
 
 def _hhmm(text: str) -> float:
@@ -139,7 +159,7 @@ def run_one(spec: RunSpec) -> dict:
                         probe_every_s=PROBE_EVERY_S, fleet=off.fleet, sensors=off.sensors,
                         passengers=off.passengers, braking=off.braking,
                         driver_accel_decel_mps2=off.driver_accel_decel_mps2,
-                        signals_green=off.signals_green)
+                        signals_green=off.signals_green, plant_model=spec.plant_model)
     routes = {}
     with Engine(setup) as eng:
         for line in spec.lines:
@@ -191,6 +211,8 @@ def summarize(trips: pd.DataFrame) -> pd.DataFrame:
     for level in [lv for lv in LEVELS if lv in set(ok["traffic"])]:
         g = ok[ok["traffic"] == level]
         row = dict(traffic=level, trips=len(g), seeds=g["seed"].nunique())
+        if "plant_model" in g:  # the truth the trips were scored against
+            row["plant_model"] = ",".join(sorted(set(g["plant_model"].astype(str))))
         for basis in ("", "battery_"):
             for ev in EVALUATED:
                 # the paper's traction WAPE is the run's own column
@@ -447,6 +469,12 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--ablate", default="",
                     help="switch sources of error off, comma-separated: signals, regen_limit, "
                          "driver, passengers, params, noise (see scenarios.plant.ablation)")
+    ap.add_argument("--plant", default="testbed", metavar="MODEL",
+                    help=f"the truth: {', '.join(PLANT_MODELS)} (scenarios.plant.external)")
+    ap.add_argument("--history-ablate", default=None, metavar="NAMES",
+                    help="the history runs' --ablate (default: the evaluated runs'); a changed day")
+    ap.add_argument("--history-plant", default=None, metavar="MODEL",
+                    help="the history runs' --plant (default: the evaluated runs'); a changed day")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes")
     ap.add_argument("--out", type=Path, default=Path("out/evaluate"),
                     help="results directory (resumable: finished runs are kept)")
@@ -482,14 +510,36 @@ def run_specs(args: argparse.Namespace) -> list[RunSpec]:
     if bad or not lines:
         raise InputError(f"--lines: line {(bad or [args.lines])[0]!r} not in network {args.network!r} "
                          f"(known: {', '.join(sorted(known))})")
-    common = dict(ambient_temperature_c=args.ambient_c, ablate=parse_ablations(args.ablate))
+    plant, history_plant = (_plant_model(flag, value) for flag, value in
+                            (("--plant", args.plant),
+                             ("--history-plant", args.history_plant or args.plant)))
+    ablated = parse_ablations(args.ablate)
+    history_ablated = (ablated if args.history_ablate is None
+                       else _parsed("--history-ablate", args.history_ablate))
     window = (start, args.window_min * 60, args.headway_min * 60, args.out)
-    specs = [RunSpec(args.network, lines, lv, s, *window, **common)
+    specs = [RunSpec(args.network, lines, lv, s, *window, ambient_temperature_c=args.ambient_c,
+                     ablate=ablated, plant_model=plant)
              for lv in levels for s in range(1, args.seeds + 1)]
     history_levels = [args.history_level] if args.history_level else levels
-    specs += [RunSpec(args.network, lines, lv, 100 + s, *window, history=True, **common)
+    specs += [RunSpec(args.network, lines, lv, 100 + s, *window, history=True,
+                      ambient_temperature_c=args.ambient_c, ablate=history_ablated,
+                      plant_model=history_plant)
               for lv in history_levels for s in range(1, args.history_seeds + 1)]
     return specs
+
+
+def _plant_model(flag: str, value: str) -> str:
+    if value not in PLANT_MODELS:
+        raise InputError(f"{flag}: unknown plant model {value!r} (known: {', '.join(PLANT_MODELS)})")
+    return value
+
+
+def _parsed(flag: str, text: str) -> tuple[str, ...]:
+    """:func:`parse_ablations` with the message naming ``flag``."""
+    try:
+        return parse_ablations(text)
+    except InputError as exc:
+        raise InputError(str(exc).replace("--ablate", flag, 1)) from None
 
 
 def main(argv=None) -> int:
@@ -521,7 +571,7 @@ def _run(specs, args) -> int:
                 bar.update(failed=1)
                 continue
             bar.update()
-            results[spec.name] = r
+            results[spec] = r
             trips = r["trips"].copy()
             trips["run"] = spec.name
             trips["history_run"] = spec.history
@@ -555,9 +605,9 @@ def _run(specs, args) -> int:
     table = summarize(trips)
     table.to_csv(out / "wape_by_level.csv", index=False)
     examples = {}
-    for name, r in results.items():
-        level = name.rsplit("-", 1)[0]
-        if level in examples or r["trace"].empty or name.split("-")[-1].startswith("h"):
+    for spec, r in results.items():
+        level = spec.level
+        if level in examples or r["trace"].empty or spec.history:
             continue
         row = r["trips"].sort_values("distance_km").iloc[-1]
         trace = r["trace"][r["trace"]["trip_id"] == row["trip_id"]]

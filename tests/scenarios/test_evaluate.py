@@ -44,7 +44,24 @@ def test_evaluate_writes_the_table_and_resumes(tmp_path, capsys):
     pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "wape_by_level.csv"), table)
 
 
+def test_evaluate_against_sumos_mmpevem_truth(tmp_path, capsys):
+    """``--plant mmpevem``: the same short run scored against SUMO's MMPEVEM, named by it."""
+    argv = ["--levels", "none", "--seeds", "1", "--lines", "X2", "--window-min", "5",
+            "--history-seeds", "0", "--workers", "1", "--plant", "mmpevem", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    table = pd.read_csv(tmp_path / "wape_by_level.csv")
+    assert list(table["plant_model"]) == ["mmpevem"] and int(table["trips"].iloc[0]) == 1
+    assert 0 < table["wape_paper_mean_percent"].iloc[0] < 40
+    trips = pd.read_parquet(tmp_path / "trips.parquet")
+    assert list(trips["plant_model"]) == ["mmpevem"]
+    assert 0.4 < trips["energy_per_km_kwh"].iloc[0] < 1.2
+    assert (tmp_path / "runs/none-s1-mmpevem.parquet").exists()
+
+
 @pytest.mark.parametrize("argv, message", [
+    (["--plant", "oracle"], "--plant: unknown plant model 'oracle'"),
+    (["--history-plant", "oracle"], "--history-plant: unknown plant model 'oracle'"),
+    (["--history-ablate", "sun"], "--history-ablate: unknown source 'sun'"),
     (["--levels", "jam"], "--levels: unknown level 'jam'"),
     (["--lines", "X9"], "--lines: line 'X9' not in network 'adlershof'"),
     (["--network", "atlantis"], "atlantis"),
