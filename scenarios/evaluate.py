@@ -47,9 +47,9 @@ from ecp.errors import InputError
 from ecp.metrics import wape_at_points_percent
 from ecp.plots import plot_energy, plot_velocity
 from ecp.prediction import (ADAPTIVE_COLUMNS, BASES, CALIBRATED, INTERVAL_MODES, PAPER,
-                            PREDICTION_MODES, RECORDED_COLUMNS, TRAFFIC_AWARE, LiveDelay, Models,
-                            PredictionMode, TripSeries, battery_j, fit, fit_lines, prediction_mode,
-                            with_step)
+                            PAPER_FITTED_DRIVER, PREDICTION_MODES, RECORDED_COLUMNS, TRAFFIC_AWARE,
+                            LiveDelay, Models, PredictionMode, TripSeries, battery_j, fit,
+                            fit_lines, prediction_mode, with_step)
 from scenarios.cli import EXIT_RUNS_FAILED, HelpFormatter, Progress, run_cli
 from scenarios.config import parse_hhmm
 from scenarios.cosim.engine import Engine, EngineSetup, line_route_cached
@@ -57,7 +57,7 @@ from scenarios.live_traffic import LiveTraffic, line_edges_of, usual_bus_times_s
 from scenarios.modes import signal_prior_of
 from scenarios.outputs import preflight_output_dir
 from scenarios.plant import FleetDistributions, PassengerDemand, SensorParams, ablate, parse_ablations
-from scenarios.plant.external import PLANT_MODELS
+from scenarios.plant.external import PLANT_MODELS, BusPowertrain
 from sumo_nets.build import build_network
 
 PAPER_WAPE_PERCENT = 3.1
@@ -88,11 +88,13 @@ class Evaluated:
 
 def evaluated_predictions() -> tuple[Evaluated, ...]:
     """Every registered mode, then the variants: ``signals_only`` (traffic_aware from the
-    signal programs alone) and ``<mode>_live`` for each mode that takes the live delay."""
+    signal programs alone), ``paper_fitted_driver`` (paper_fitted without the regeneration
+    limit) and ``<mode>_live`` for each mode that takes the live delay."""
     modes = [prediction_mode(name) for name in PREDICTION_MODES]
     out = [Evaluated(m.name, m, interval=m in INTERVAL_MODES, traction_scored=m is not PAPER)
            for m in modes]
     out.append(Evaluated("signals_only", TRAFFIC_AWARE, cold=True))
+    out.append(Evaluated(PAPER_FITTED_DRIVER.name, PAPER_FITTED_DRIVER))
     out += [Evaluated(f"{m.name}_live", m, live=True) for m in modes if m.takes_live_delay]
     return tuple(out)
 
@@ -131,6 +133,24 @@ class RunSpec:
     def name(self) -> str:
         base = f"{self.level}-{'h' if self.history else 's'}{self.seed}"
         return f"{base}-{self.condition}" if self.condition else base
+
+
+def known_regen_limit_w(spec: RunSpec) -> float | None:
+    """The buses' regeneration limit as their operator knows it (a spec-sheet value) [W], for
+    the ``paper_fitted`` mode; None where the truth has none.
+
+    testbed: the fleet's nominal (centre of the per-bus draw, ``FleetDistributions.nominal``;
+    the buses scatter around it); ``mmpevem``: the vType's recuperation power limit;
+    ``sumo_energy``: none (SUMO's Energy model has no limit); ``--ablate regen_limit``: none.
+    """
+    if "regen_limit" in spec.ablate and spec.plant_model == "testbed":
+        return None
+    if spec.plant_model == "mmpevem":
+        return float(BusPowertrain().max_regen_power_w)
+    if spec.plant_model == "sumo_energy":
+        return None
+    lo, hi = FleetDistributions().regen_limit_w
+    return 0.5 * (lo + hi)
 
 
 def _hhmm(text: str) -> float:
@@ -234,6 +254,9 @@ def summarize(trips: pd.DataFrame) -> pd.DataFrame:
                 row.update({f"{pre}p90_coverage_start": g[f"{pre}p90_covers_start"].mean(),
                             f"{pre}p10_p90_coverage_start": g[f"{pre}interval_covers_start"].mean(),
                             f"{pre}p90_coverage_points": g[f"{pre}p90_coverage_points"].mean()})
+        for col in ("fitted_accel_limit_mps2", "fitted_decel_limit_mps2", "known_regen_limit_kw"):
+            if col in g and g[col].notna().any():
+                row[col] = g[col].mean()
         if "n_calibration_trips" in g:
             row["calibration_trips"] = g["n_calibration_trips"].max()
         rows.append(row)
@@ -272,8 +295,17 @@ def _with_modes(trips: pd.DataFrame, history: pd.DataFrame, specs, out: Path,
         recs = _history_trips(out, h)
         if not recs:
             continue
-        models = fit(route_of, recs, prior_of=signals if signal_prior else None)
+        evaluated = [sp for sp in specs if not sp.history and sp.level == level]
+        regen = known_regen_limit_w(evaluated[0]) if evaluated else None
+        models = fit(route_of, recs, prior_of=signals if signal_prior else None,
+                     regen_limit_w=regen)
         live = _live_traffic(built, route_of, out, h, recs)
+        for i in np.flatnonzero((trips["traffic"] == level).to_numpy()):
+            lm = models.lines.get(trips.iloc[i]["line_id"])
+            if lm is not None and lm.driver is not None:  # what paper_fitted uses
+                cols.put("fitted_accel_limit_mps2", i, lm.driver.accel_limit_mps2)
+                cols.put("fitted_decel_limit_mps2", i, lm.driver.decel_limit_mps2)
+                cols.put("known_regen_limit_kw", i, np.nan if regen is None else regen / 1e3)
         for run in trips.loc[trips["traffic"] == level, "run"].unique():
             _score_run(cols, trips, run, out, route_of, models, cold, live)
         for m in INTERVAL_MODES:

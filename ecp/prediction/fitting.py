@@ -16,16 +16,22 @@ from ecp.dwell import StopHistory, battery_trip_energy_j
 from ecp.errors import InputError
 from ecp.history import LineHistory
 from ecp.intervals import MIN_INTERVAL_TRIPS, ErrorQuantiles, RemainingScale, cross_fitted
+from ecp.loss import LossMap
+from ecp.online import OnlineECP
+from ecp.params import BusParams
 from ecp.route import Route
 
+from .driver_fit import DriverLimits, fit_driver_limits
 from .line_model import LineModel, paper_ecp_of
-from .modes import CALIBRATED, CALIBRATED_UNSCALED, PAPER, PredictionMode, prediction_mode
+from .modes import (CALIBRATED, CALIBRATED_UNSCALED, PAPER, PAPER_FITTED, PredictionMode,
+                    prediction_mode)
 from .samples import TripSeries
 
 #: (line) -> the signal-program places of the line (``sumo_nets.signals.signal_places``) or None
 PriorOf = Callable[[str], Optional[tuple]]
-#: The modes the evaluation calibrates intervals for: the paper's, and the calibrated mode's.
-INTERVAL_MODES = (PAPER, CALIBRATED)
+#: The modes the evaluation calibrates intervals for: the paper's, the calibrated mode's and
+#: the fitted paper mode's.
+INTERVAL_MODES = (PAPER, CALIBRATED, PAPER_FITTED)
 #: The energy bases of a prediction: the traction inverter's (the paper's) and the battery's.
 BASES = ("traction", "battery")
 
@@ -77,15 +83,52 @@ def calibration_rows(rec: TripSeries, model: Optional[LineModel], mode: Predicti
             (progress, battery_j(rec.elapsed_s, rec.aux_power_w, e, t), rec.final_battery_j))
 
 
-def fit_line(route: Route, trips: Sequence[TripSeries], prior: Optional[tuple] = None) -> LineModel:
+def fitted_params(driver: DriverLimits, regen_limit_w: Optional[float] = None,
+                  base: BusParams = BusParams()) -> BusParams:
+    """``base`` (Table I) with the fitted acceleration limits and, if ``regen_limit_w`` [W]
+    is given, its loss map with that regeneration limit (the base loss must then be a
+    :class:`~ecp.loss.LossMap`)."""
+    loss = base.loss
+    if regen_limit_w is not None:
+        if not isinstance(loss, LossMap):
+            raise InputError("fitted_params: a regeneration limit needs a tabulated LossMap")
+        loss = _regen_map(loss, float(regen_limit_w))
+    return BusParams(base.rolling_coef, base.aero_coef_kg_per_m, base.effective_mass_factor,
+                     driver.accel_limit_mps2, driver.decel_limit_mps2,
+                     base.lateral_accel_limit_mps2, base.aux_power_w, loss)
+
+
+_REGEN_MAPS: dict = {}
+
+
+def _regen_map(loss: LossMap, limit_w: float) -> LossMap:
+    """:meth:`LossMap.with_regen_limit`, built once per (map, limit) (a few per process)."""
+    key = (id(loss), limit_w)
+    hit = _REGEN_MAPS.get(key)
+    if hit is None or hit[0] is not loss:
+        if len(_REGEN_MAPS) > 8:
+            _REGEN_MAPS.clear()
+        hit = _REGEN_MAPS[key] = (loss, loss.with_regen_limit(limit_w))
+    return hit[1]
+
+
+def fit_line(route: Route, trips: Sequence[TripSeries], prior: Optional[tuple] = None,
+             regen_limit_w: Optional[float] = None) -> LineModel:
     """One line's model: unexpected-stop history (on ``prior``, the signal-program places, if
-    given), bus-stop dwell and load history, and the remaining scale calibrated on the
-    unscaled calibrated mode's predictions (None without a usable trip)."""
+    given), bus-stop dwell and load history, the remaining scale calibrated on the
+    unscaled calibrated mode's predictions (None without a usable trip), and the paper ECP
+    with the acceleration limits fitted to the trips and the buses' regeneration limit
+    ``regen_limit_w`` [W] where the operator knows it (None: not known)."""
     hist, stops = LineHistory(route, prior=prior), StopHistory(route)
     for r in trips:
         hist.add_trip(r.distance_m, r.speed_mps, r.time_s)
         stops.add_trip(r.distance_m, r.speed_mps, r.time_s, r.mass_kg)
     model = LineModel(route, hist, stops, None, paper_ecp_of(route))
+    if trips:
+        model.driver = fit_driver_limits([(r.time_s, r.speed_mps) for r in trips])
+        model.fitted_driver_ecp = OnlineECP(route, fitted_params(model.driver))
+        model.fitted_ecp = (model.fitted_driver_ecp if regen_limit_w is None else
+                            OnlineECP(route, fitted_params(model.driver, regen_limit_w)))
     unscaled = [CALIBRATED_UNSCALED.predict(model, r.samples())[0] for r in trips]
     try:
         model.scale = RemainingScale.calibrate([(r.energy_consumed_j, e, r.final_traction_j)
@@ -96,20 +139,23 @@ def fit_line(route: Route, trips: Sequence[TripSeries], prior: Optional[tuple] =
 
 
 def fit_lines(route_of: Callable[[str], Route], trips: Sequence[TripSeries],
-              prior_of: Optional[PriorOf] = None, lines: Sequence[str] = ()) -> dict[str, LineModel]:
+              prior_of: Optional[PriorOf] = None, lines: Sequence[str] = (),
+              regen_limit_w: Optional[float] = None) -> dict[str, LineModel]:
     """:func:`fit_line` per line of ``trips``; ``lines`` adds lines without trips (their
-    models are the prior alone)."""
+    models are the prior alone); ``regen_limit_w`` [W]: the buses' known regeneration limit."""
     by_line: dict[str, list[TripSeries]] = {line: [] for line in lines}
     for rec in trips:
         by_line.setdefault(rec.line_id, []).append(rec)
-    return {line: fit_line(route_of(line), recs, prior_of(line) if prior_of else None)
+    return {line: fit_line(route_of(line), recs, prior_of(line) if prior_of else None,
+                           regen_limit_w)
             for line, recs in by_line.items()}
 
 
 def fit(route_of: Callable[[str], Route], trips: Sequence[TripSeries],
         interval_modes: Sequence["str | PredictionMode"] = INTERVAL_MODES,
-        prior_of: Optional[PriorOf] = None) -> Models:
+        prior_of: Optional[PriorOf] = None, regen_limit_w: Optional[float] = None) -> Models:
     """Fit the line models on all ``trips``; calibrate the intervals cross-fitted by group.
+    ``regen_limit_w`` [W]: the buses' regeneration limit where the operator knows it.
 
     The residual of a trip is taken with models fitted on the other groups' trips only (its
     own day never teaches the model it is scored with): in-sample residuals are too small and
@@ -124,8 +170,9 @@ def fit(route_of: Callable[[str], Route], trips: Sequence[TripSeries],
         return [[calibration_rows(rec, other[rec.line_id], m, length) for m in modes]]
 
     per_trip = cross_fitted(trips, lambda r: r.group,
-                            lambda rest: fit_lines(route_of, rest, prior_of), score)
-    models = Models(fit_lines(route_of, trips, prior_of))
+                            lambda rest: fit_lines(route_of, rest, prior_of,
+                                                   regen_limit_w=regen_limit_w), score)
+    models = Models(fit_lines(route_of, trips, prior_of, regen_limit_w=regen_limit_w))
     for k, m in enumerate(modes):
         models.calibrate(m, [rows[k] for rows in per_trip])
     return models

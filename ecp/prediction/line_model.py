@@ -13,6 +13,8 @@ from ecp.intervals import RemainingScale
 from ecp.online import OnlineECP
 from ecp.route import Route
 
+from .driver_fit import DriverLimits
+
 
 #: Routes whose paper ECP is kept (the lines of a network; a sweep builds a network's routes
 #: once per process).
@@ -39,13 +41,23 @@ class LineModel:
     """What one line's recent trips taught: where its buses stopped outside the bus stops
     (``history``), their dwell and load at the bus stops (``stops``), the learned remaining
     scale (None without usable trips), and the line's paper ECP (whose state-free tables give
-    the remaining energy's mass sensitivity)."""
+    the remaining energy's mass sensitivity).
+
+    ``driver``: the acceleration limits fitted from the line's trips
+    (:func:`~ecp.prediction.driver_fit.fit_driver_limits`, None without trips);
+    ``fitted_ecp``: the paper ECP with those limits and, where the operator knows the buses'
+    regeneration limit, the loss map with it (:meth:`ecp.loss.LossMap.with_regen_limit`);
+    ``fitted_driver_ecp``: the same with the driver limits only (the two are one object where
+    no regeneration limit is known)."""
 
     route: Route
     history: LineHistory
     stops: StopHistory
     scale: Optional[RemainingScale]
     ecp: OnlineECP
+    driver: Optional[DriverLimits] = None
+    fitted_ecp: Optional[OnlineECP] = None
+    fitted_driver_ecp: Optional[OnlineECP] = None
     _tables: BoundedCache = field(default_factory=lambda: BoundedCache(SENSITIVITY_TABLES),
                                   repr=False)
     _pairs: BoundedCache = field(default_factory=lambda: BoundedCache(SENSITIVITY_TABLES // 2),

@@ -13,6 +13,8 @@ name               steps                                                        
 ``adaptive``       AdaptiveOutputs                                              adaptive
 ``dwell_aux``      LoadAndDwellAhead                                            paper
 ``calibrated``     LoadAndDwellAhead, UnexpectedStopsAhead, LearnedScale        paper
+``paper_fitted``   RefittedECP: the paper's ECP with the bus's own fitted        paper
+                   acceleration limits and its known regeneration limit
 =================  ===========================================================  ===========
 
 ``calibrated`` also carries a P10/P90 (:mod:`ecp.intervals`); every mode can have one once
@@ -31,7 +33,7 @@ from ecp.errors import InputError
 
 from .line_model import LineModel
 from .samples import ECP_VARIANTS, Samples
-from .steps import (AdaptiveOutputs, LearnedScale, LoadAndDwellAhead, Step,
+from .steps import (AdaptiveOutputs, LearnedScale, LoadAndDwellAhead, RefittedECP, Step,
                     UnexpectedStopsAhead)
 
 
@@ -149,5 +151,10 @@ DWELL_AUX = register(ComposedMode("dwell_aux", (LoadAndDwellAhead(),)))
 CALIBRATED_UNSCALED = ComposedMode("calibrated_unscaled", DWELL_AUX.steps + TRAFFIC_AWARE.steps,
                                    takes_live_delay=True)
 CALIBRATED = register(CALIBRATED_UNSCALED.plus(LearnedScale(), name="calibrated"))
+#: "the paper mode gets what the paper's bus had" (issue 11, item 8): Table I's acceleration
+#: limits fitted to this bus's own driving history, the loss map with its regeneration limit
+PAPER_FITTED = register(ComposedMode("paper_fitted", (RefittedECP(),)))
+#: the same with the fitted driver limits only (no regeneration limit): splits the two
+PAPER_FITTED_DRIVER = ComposedMode("paper_fitted_driver", (RefittedECP(regen_limit=False),))
 #: the built-in modes' names
 PREDICTION_MODES = registered_names()

@@ -15,6 +15,10 @@ import numpy as np
 
 from ecp.errors import InputError
 from ecp.history import MASS_STEP_KG
+from ecp.online import _ARRIVED_M, _ARRIVED_STANDING_M
+
+#: below this speed a sample counts as standing still (the plant's standstill flag) [m/s]
+STANDSTILL_MPS = 0.1
 
 from ._kernels import extra_ahead, load_and_dwell_ahead
 from .line_model import LineModel
@@ -45,6 +49,46 @@ class AdaptiveOutputs:
                              f"({', '.join(ADAPTIVE_COLUMNS)}); run the co-simulation with it")
         return (np.asarray(x.energy_trip_adaptive_j, float),
                 np.asarray(x.time_remaining_adaptive_s, float))
+
+
+@dataclass(frozen=True)
+class RefittedECP:
+    r"""The paper ECP re-run at each sample with what the bus's own history and its operator
+    know (issue 11, item 8): acceleration limits fitted from the line's recorded trips instead
+    of Table I's, and the loss map with the buses' regeneration limit where it is known
+    (:attr:`LineModel.fitted_ecp`; with ``regen_limit=False`` the driver limits only,
+    :attr:`LineModel.fitted_driver_ecp`).
+
+    Notes
+    -----
+    :math:`E_{trip} = E_{consumed} + E_{remaining}(I, v, \tilde m)` (eq. 15) with the samples'
+    own consumed energy, matched point (the route point at or before the matched distance),
+    speed and processed ECAS mass: the same inputs the bus's ECP used. Where the matched
+    distance lies on a route point (to rounding) the bus's tracker may have reported the
+    segment before it; there the two differ by the remaining energy of that one segment's
+    start (measured: under 0.1 % of E_trip, on under 1 % of samples). The ECP's arrival rule
+    (within 1 m of the end, or standing within 15 m) is applied too. A line model without a fitted ECP (no trips)
+    leaves ``(e, t)`` as they are.
+    """
+
+    regen_limit: bool = True
+    needs_model = True
+
+    def apply(self, model, x, e, t):
+        ecp = model.fitted_ecp if self.regen_limit else model.fitted_driver_ecp
+        if ecp is None:
+            return e, t
+        idx = model.point_index(np.asarray(x.distance_m, float))
+        end_m = float(model.point_m[-1])
+        rem = np.empty(idx.size)
+        left = np.empty(idx.size)
+        for k, (i, v, m, d) in enumerate(zip(idx.tolist(), np.asarray(x.speed_mps, float).tolist(),
+                                             np.asarray(x.mass_kg, float).tolist(),
+                                             np.asarray(x.distance_m, float).tolist())):
+            if end_m - d <= _ARRIVED_M or (v < STANDSTILL_MPS and end_m - d <= _ARRIVED_STANDING_M):
+                i = model.point_m.size - 1
+            rem[k], left[k] = ecp.remaining(int(i), v, m)
+        return np.asarray(x.energy_consumed_j, float) + rem, left
 
 
 @dataclass(frozen=True)

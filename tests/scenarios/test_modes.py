@@ -130,11 +130,13 @@ def test_bad_input_is_named():
 
 
 def test_the_registry_holds_the_modes_as_compositions():
-    assert PREDICTION_MODES == ("paper", "traffic_aware", "adaptive", "dwell_aux", "calibrated")
+    assert PREDICTION_MODES == ("paper", "traffic_aware", "adaptive", "dwell_aux", "calibrated",
+                                "paper_fitted")
     cal = prediction_mode("calibrated")
     ta, dw = prediction_mode("traffic_aware"), prediction_mode("dwell_aux")
     assert cal.steps == dw.steps + ta.steps + (LearnedScale(),)
-    assert [m.learns for m in map(prediction_mode, PREDICTION_MODES)] == [False, True, False, True, True]
+    assert [m.learns for m in map(prediction_mode, PREDICTION_MODES)] == [False, True, False, True,
+                                                                          True, True]
     assert prediction_mode("adaptive").ecp_variant == "adaptive"
 
 
