@@ -65,6 +65,8 @@ class OnlinePredictor:
     route_of: Callable[[str], Route]
     prior_of: Optional[PriorOf] = None
     live: Optional[LiveSource] = None
+    #: the buses' regeneration limit where the operator knows it [W] (``paper_fitted``)
+    regen_limit_w: Optional[float] = None
     trips: list = field(default_factory=list)
     models: Models = field(default_factory=lambda: Models({}))
     _rows: list = field(default_factory=list)
@@ -93,7 +95,8 @@ class OnlinePredictor:
             return
         self.trips.append(rec)
         mine = [r for r in self.trips if r.line_id == rec.line_id]
-        self.models.lines.update(fit_lines(self.route_of, mine, self.prior_of))
+        self.models.lines.update(fit_lines(self.route_of, mine, self.prior_of,
+                                           regen_limit_w=self.regen_limit_w))
         if self.live is not None and rec.line_id in self.live.lines:
             self.live.learn_usual_bus_times(rec.line_id, [(r.distance_m, r.time_s) for r in mine])
 

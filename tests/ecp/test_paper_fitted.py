@@ -8,7 +8,9 @@ from ecp.loss import DEFAULT_LOSS_MAP
 from ecp.metrics import wape_at_points_percent
 from ecp.online import OnlineECP
 from ecp.params import BusParams
-from ecp.prediction import (PAPER, PAPER_FITTED, PAPER_FITTED_DRIVER, DriverLimits, TripSeries,
+from ecp.online import ECPEstimate
+from ecp.prediction import (PAPER, PAPER_FITTED, PAPER_FITTED_DRIVER, DriverLimits, OnlineModes,
+                            TripSeries,
                             fit, fit_driver_limits, fit_line, fitted_params, prediction_mode,
                             phase_accelerations_mps2)
 from ecp.prediction.driver_fit import MIN_PHASE_SAMPLES
@@ -123,3 +125,21 @@ def test_the_fitted_mode_beats_table_one_on_a_bus_unlike_it():
     # harder braking costs the model little (it regenerates it all)
     assert fitted < driver_only < paper
     assert models.quantiles_of(PAPER_FITTED, "traction") is not None  # it has a P10/P90 too
+
+
+def test_on_line_the_fitted_mode_learns_from_the_days_trips():
+    """In a service day: the same mode, taught trip by trip, at the departure of a new trip."""
+    online = OnlineModes("paper_fitted", lambda line: ROUTE, regen_limit_w=REGEN_W)
+    rec, _ = recorded(9)
+    k = 5  # a few samples in, moving
+    est = ECPEstimate(float(rec.time_s[k]), 0, float(rec.distance_m[k]), 0.0,
+                      float(rec.speed_mps[k]), float(rec.mass_kg[k]),
+                      float(rec.energy_consumed_j[k]), 0.0, float(rec.energy_trip_j[k]),
+                      float(rec.time_remaining_s[k]), 0)
+    before = online.predict("L", est, 0.0, 0.0).energy_trip_traction_j
+    assert before == pytest.approx(rec.energy_trip_j[k])  # nothing learned: the paper's
+    for s in (1, 2):
+        online.trip_done(recorded(s)[0])
+    after = online.predict("L", est, 0.0, 0.0).energy_trip_traction_j
+    final = rec.final_traction_j
+    assert abs(after - final) < 0.3 * abs(before - final), (before, after, final)
