@@ -51,7 +51,7 @@ __all__ = ["ChargerConfig", "FleetConfig", "HeadwayConfig", "LineConfig", "Outpu
 
 DEFAULT_PATH = Path(__file__).resolve().parent / "default.toml"
 TRAFFIC_LEVELS = TRAFFIC_LEVEL_NAMES
-PREDICTION_MODES = MODES  # scenarios.modes: paper, traffic_aware, adaptive, dwell_aux, calibrated
+PREDICTION_MODES = MODES  # the registered modes, paper ... paper_fitted (scenarios.modes)
 MAX_TIME_S = 30 * 3600.0
 #: Networks known to the project that need more than the wheel: name -> what is missing.
 NETWORK_HINTS = {"monaco": "needs ../shared/data/most (public original: lcodeca/MoSTScenario, tools/data); "

@@ -562,7 +562,8 @@ def run_specs(args: argparse.Namespace) -> list[RunSpec]:
 
 def _plant_model(flag: str, value: str) -> str:
     if value not in PLANT_MODELS:
-        raise InputError(f"{flag}: unknown plant model {value!r} (known: {', '.join(PLANT_MODELS)})")
+        raise InputError(f"{flag}: unknown plant model {value!r} "
+                         f"(known: {', '.join(PLANT_MODELS)})")
     return value
 
 

@@ -129,7 +129,8 @@ def fit_driver_limits(traces: Iterable[tuple[Sequence[float], Sequence[float]]],
     -0.8 are typical, not extreme, values of the paper's bus.
     """
     if not (isinstance(min_samples, (int, np.integer)) and min_samples >= 1):
-        raise InputError(f"fit_driver_limits.min_samples: must be an integer >= 1, got {min_samples!r}")
+        raise InputError(f"fit_driver_limits.min_samples: must be an integer >= 1, "
+                         f"got {min_samples!r}")
     parts = [phase_accelerations_mps2(t, v, threshold_mps2) for t, v in traces]
     if not parts:  # still check the threshold
         parts = [phase_accelerations_mps2([0.0, 1.0, 2.0], [0.0, 0.0, 0.0], threshold_mps2)]

@@ -67,8 +67,8 @@ class RefittedECP:
     distance lies on a route point (to rounding) the bus's tracker may have reported the
     segment before it; there the two differ by the remaining energy of that one segment's
     start (measured: under 0.1 % of E_trip, on under 1 % of samples). The ECP's arrival rule
-    (within 1 m of the end, or standing within 15 m) is applied too. A line model without a fitted ECP (no trips)
-    leaves ``(e, t)`` as they are.
+    (within 1 m of the end, or standing within 15 m) is applied too. A line model without a
+    fitted ECP (no trips) leaves ``(e, t)`` as they are.
     """
 
     regen_limit: bool = True
