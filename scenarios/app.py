@@ -43,6 +43,7 @@ from scenarios.instance import build_instance
 from scenarios.live_traffic import LiveTraffic, line_edges_of
 from scenarios.modes import OnlineModes, signal_prior_of
 from scenarios.outputs import preflight_output_dir, staged_output
+from scenarios.plant.external import known_regen_limit_w
 from scenarios.wiring import Wiring, wire
 from scheduler.dynamic import DynamicDispatcher
 from scheduler.ledger import DayResult
@@ -192,7 +193,8 @@ def modes_of(w: Wiring, built, engine: Engine) -> OnlineModes:
     if w.prediction.probe_every_s > 0:
         live = LiveTraffic(engine.probe_edges, line_edges_of(built, engine.route, engine.probe_edges), None, {})
     prior = signal_prior_of(built, engine.route) if w.prediction.signal_prior else None
-    return OnlineModes(w.prediction.mode, engine.route, prior, live)
+    regen = known_regen_limit_w(w.plant.model, w.plant.fleet.regen_limit_w)
+    return OnlineModes(w.prediction.mode, engine.route, prior, live, regen_limit_w=regen)
 
 
 def run_mode(mode: str, prep: Prepared, work_dir: Path) -> ModeResult:

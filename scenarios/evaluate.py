@@ -57,7 +57,7 @@ from scenarios.live_traffic import LiveTraffic, line_edges_of, usual_bus_times_s
 from scenarios.modes import signal_prior_of
 from scenarios.outputs import preflight_output_dir
 from scenarios.plant import FleetDistributions, PassengerDemand, SensorParams, ablate, parse_ablations
-from scenarios.plant.external import PLANT_MODELS, BusPowertrain
+from scenarios.plant.external import PLANT_MODELS, known_regen_limit_w as known_regen_limit_of
 from sumo_nets.build import build_network
 
 PAPER_WAPE_PERCENT = 3.1
@@ -136,21 +136,11 @@ class RunSpec:
 
 
 def known_regen_limit_w(spec: RunSpec) -> float | None:
-    """The buses' regeneration limit as their operator knows it (a spec-sheet value) [W], for
-    the ``paper_fitted`` mode; None where the truth has none.
-
-    testbed: the fleet's nominal (centre of the per-bus draw, ``FleetDistributions.nominal``;
-    the buses scatter around it); ``mmpevem``: the vType's recuperation power limit;
-    ``sumo_energy``: none (SUMO's Energy model has no limit); ``--ablate regen_limit``: none.
-    """
-    if "regen_limit" in spec.ablate and spec.plant_model == "testbed":
-        return None
-    if spec.plant_model == "mmpevem":
-        return float(BusPowertrain().max_regen_power_w)
-    if spec.plant_model == "sumo_energy":
-        return None
-    lo, hi = FleetDistributions().regen_limit_w
-    return 0.5 * (lo + hi)
+    """The buses' regeneration limit as their operator knows it [W] for this run's truth
+    (:func:`scenarios.plant.external.known_regen_limit_w`; the testbed's range is the default
+    fleet's)."""
+    return known_regen_limit_of(spec.plant_model, FleetDistributions().regen_limit_w,
+                                spec.plant_model == "testbed" and "regen_limit" in spec.ablate)
 
 
 def _hhmm(text: str) -> float:

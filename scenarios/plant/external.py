@@ -245,3 +245,20 @@ def _hv_signals(sig, truth, bat, p_trac, location: str):
     sensed = _sensed_current_a(bat.current_a, p_trac, bat.terminal_voltage_v, location)
     return dataclasses.replace(sig, hv_voltage_v=bat.terminal_voltage_v + noise_u,
                                hv_current_a=sensed + noise_i)
+
+
+def known_regen_limit_w(plant_model: str, regen_range_w: tuple[float, float],
+                        regen_limit_ablated: bool = False) -> float | None:
+    """The buses' regeneration limit as their operator knows it (a spec-sheet value) [W], for
+    the ``paper_fitted`` prediction mode; None where the truth has none.
+
+    ``testbed``: the centre of the fleet's per-bus range ``regen_range_w`` (the buses scatter
+    around it); ``mmpevem``: the vType's recuperation power limit; ``sumo_energy``: none
+    (SUMO's Energy model has no limit); the testbed with its limit ablated: none.
+    """
+    if plant_model == "mmpevem":
+        return float(BusPowertrain().max_regen_power_w)
+    if plant_model == "sumo_energy" or regen_limit_ablated:
+        return None
+    lo, hi = regen_range_w
+    return 0.5 * (float(lo) + float(hi))
