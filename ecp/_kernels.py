@@ -15,6 +15,23 @@ import numpy as np
 from numba import njit
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _bilinear_loss(cells, v, f, v0, sv, smax, f0, sf, tmax, nf1):
+    """The loss map's bilinear value [W] at speed ``v`` [m/s] and force ``f`` [N]: the grid
+    position clamped to the map, then the cell's four coefficients (one copy for both
+    kernels, inlined by numba)."""
+    s = (v - v0) * sv
+    s = min(max(s, 0.0), smax)
+    t = (f - f0) * sf
+    t = min(max(t, 0.0), tmax)
+    i = int(s)
+    j = int(t)
+    s -= i
+    t -= j
+    c = i * nf1 + j
+    return ((cells[c, 3] * t + cells[c, 2]) * s + cells[c, 0]) + cells[c, 1] * t
+
+
 @njit(cache=True, nogil=True)
 def track(x0, y0, dx, dy, length, inv_len2, d0, s_min, s_max, x, y, s_pred, weight):
     """Best segment for a fix among those starting within [s_min, s_max] (plus the one that
@@ -137,16 +154,7 @@ def free_suffix(v_seg, accel, dt, dd, grade, mass, meff, aero, cr, g_acc, aux,
             g = grade[k]
             f = f + mg * (cr + g) * (1.0 / math.sqrt(1.0 + g * g))
             roll[k] = mg * (cr + g) / math.sqrt(1.0 + g * g)
-        s = (v - v0) * sv
-        s = min(max(s, 0.0), smax)
-        t = (f - f0) * sf
-        t = min(max(t, 0.0), tmax)
-        i = int(s)
-        j = int(t)
-        s -= i
-        t -= j
-        c = i * nf1 + j
-        loss = ((cells[c, 3] * t + cells[c, 2]) * s + cells[c, 0]) + cells[c, 1] * t
+        loss = _bilinear_loss(cells, v, f, v0, sv, smax, f0, sf, tmax, nf1)
         acc += (f * v + loss + aux) * dt[k]
         suffix[k] = acc
     return suffix, roll
@@ -219,16 +227,7 @@ def segment_energies(distance, speed, grade, mass, meff, aero, cr, g_acc, aux, a
         else:
             g = grade[k]
             f = f + mg * (cr + g) * (1.0 / math.sqrt(1.0 + g * g))
-        s = (v - v0) * sv
-        s = min(max(s, 0.0), smax)
-        t = (f - f0) * sf
-        t = min(max(t, 0.0), tmax)
-        i = int(s)
-        j = int(t)
-        s -= i
-        t -= j
-        c = i * nf1 + j
-        loss = ((cells[c, 3] * t + cells[c, 2]) * s + cells[c, 0]) + cells[c, 1] * t
+        loss = _bilinear_loss(cells, v, f, v0, sv, smax, f0, sf, tmax, nf1)
         out[k] = (f * v + loss + aux) * dt
     return out
 
