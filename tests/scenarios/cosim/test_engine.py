@@ -96,3 +96,28 @@ def test_probe_is_skipped_only_for_the_same_contents(tmp_path, adlershof):
     assert _inputs_digest(args(a)) != _inputs_digest(args(b))
     with pytest.raises(SumoError, match="a.net.xml"):
         _check_inputs(args(a), 0.0)
+
+
+def test_sumo_bus_drives_like_published_bus_driving(run):
+    """SUMO's bus (the driver the testbed chooses) against the SORT test cycles' accelerations
+    and a standing-passenger comfort level (scenarios/plant/data/published_driving.csv):
+    accelerating like SORT in each speed band (within 0.4 m/s2 of its band value), braking near
+    SORT's 0.8 m/s2 at the median but above it in most braking seconds (the source of the
+    `driver` ablation's error), and rarely beyond 0.15 g."""
+    from importlib import resources
+
+    import pandas as pd
+
+    pub = pd.read_csv(resources.files("scenarios.plant") / "data" / "published_driving.csv").set_index("source_id")
+    tr = run[0].trace  # 1 s samples of the three buses while driving
+    v_kmh, a = tr["speed_mps"].to_numpy() * 3.6, tr["accel_mps2"].to_numpy()
+    for sid in ("sort_accel_20", "sort_accel_30", "sort_accel_40"):
+        row = pub.loc[sid]
+        band = (a > 0.1) & (v_kmh >= row["speed_to_kmh"] - 10) & (v_kmh < row["speed_to_kmh"])
+        assert band.sum() > 100
+        assert abs(np.median(a[band]) - row["value"]) < 0.4, sid
+    braking = -a[a < -0.1]
+    assert abs(np.median(braking) - pub.loc["sort_decel", "value"]) < 0.3
+    assert (braking > pub.loc["sort_decel", "value"]).mean() > 0.5
+    assert (braking > pub.loc["trrl_standing_015g", "value"]).mean() < 0.05
+
