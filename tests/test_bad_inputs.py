@@ -6,10 +6,8 @@ project's own messages, exactly one line on stderr that names the input. argpars
 errors (a choice not offered) print the usage first; for those only the last line is
 checked. Library inputs (the ECP, the scenario parser, GTFS) are checked in-process.
 
-Cases marked xfail need the main job's output preflight and flag-named overrides, which the
-new ``scenarios/app.py`` plugs in (``scenarios.outputs.preflight_output_dir``,
-``scenarios.cli.apply_cli_overrides``); they are strict, so they turn red (and must be
-unmarked) once it does.
+The main job's cases rely on its output preflight and flag-named overrides
+(``scenarios.outputs.preflight_output_dir``, ``scenarios.cli.apply_cli_overrides``).
 """
 from __future__ import annotations
 
