@@ -41,6 +41,7 @@ from scenarios.plant.passengers import PassengerDemand
 from scenarios.plant.sensors import SensorParams
 from scheduler.dynamic import DynamicConfig
 from scheduler.model import BatterySpec
+from scheduler.parked import PARKED_AUX_RULES, ParkedAuxRule
 from scheduler.plan import StaticPlanConfig
 from scheduler.replan import ReplanWeights
 from sumo_nets.build import is_network_folder, known_networks
@@ -182,6 +183,10 @@ _EXTERNAL_RULES: dict[type, dict[str, Rule]] = {
     # only the unit of min_charge_min is mapped here
     StaticPlanConfig: {"min_charge_s": Rule(key="min_charge_min", scale=60.0),
                        "parked_power_w": Rule(key="parked_power_kw", scale=1000.0)},
+    # [parked]: the parked-bus auxiliary rule (scheduler.parked), in minutes and kW
+    ParkedAuxRule: {"rule": Rule(choices=PARKED_AUX_RULES),
+                    "keep_warm_s": Rule(key="keep_warm_min", scale=60.0, lo=0.0, hi=1440.0),
+                    "standby_w": Rule(key="standby_kw", scale=1000.0, lo=0.0, hi=20.0)},
 }
 
 
@@ -400,6 +405,7 @@ class Scenario:
     tariff: TariffConfig = rule(TariffConfig())
     planning: StaticPlanConfig = rule(StaticPlanConfig())
     dynamic: DynamicConfig = rule(DynamicConfig())
+    parked: ParkedAuxRule = rule(ParkedAuxRule())
     plant: PlantConfig = rule(PlantConfig())
     outputs: OutputsConfig = rule(OutputsConfig())
     source: str = field(default="<scenario>", compare=False, metadata={"internal": True})  # the file name

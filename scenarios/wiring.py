@@ -20,11 +20,12 @@ timetable             :class:`TimetableConfig`             [[lines]], [scenario]
 fleet                 :class:`FleetWiring`                 [fleet]
 chargers              :class:`scheduler.model.Charger`     [[chargers]]
 tariff                :class:`scheduler.model.TouTariff`   [tariff]
-planner               :class:`scheduler.plan.StaticPlanConfig`   [planning]
+planner               :class:`scheduler.plan.StaticPlanConfig`   [planning], [parked], [plant.fleet]
 static_dispatch       :class:`StaticDispatchConfig`        [planning] min_charge_min
 dynamic               :class:`scheduler.dynamic.DynamicConfig`   [dynamic]
-plant                 :class:`PlantWiring`                 [plant.*], battery_kwh, cv_threshold_soc,
-                                                           initial_soc, ambient_temperature_c
+plant                 :class:`PlantWiring`                 [plant.*], [parked], battery_kwh,
+                                                           cv_threshold_soc, initial_soc,
+                                                           ambient_temperature_c
 sumo                  :class:`SumoWiring`                  seed, traffic, step_length_s
 day                   :class:`DayWiring`                   seed, traffic, observe_interval_s
 prediction            :class:`PredictionWiring`            prediction_mode, signal_prior, probe_speeds
@@ -33,6 +34,7 @@ outputs               :class:`scenarios.config.OutputsConfig`    [outputs]
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,8 +44,10 @@ from ecp.errors import InputError
 from scenarios.config import OutputsConfig, Scenario
 from scenarios.cosim.setup import EngineSetup
 from scenarios.plant import BatteryParams, FleetDistributions, PassengerDemand, SensorParams
+from scenarios.plant.fleet import cabin_rewarm_energy_j
 from scheduler.dynamic import DynamicConfig
 from scheduler.model import BatterySpec, Charger, Instance, TouTariff
+from scheduler.parked import ParkedAuxRule
 from scheduler.plan import StaticPlanConfig
 from scheduler.timetable import HeadwayBand
 from sumo_nets.build import BuiltNetwork
@@ -113,6 +117,8 @@ class PlantWiring:
     initial_soc: float
     #: where the true traction power comes from: the testbed's powertrain or a SUMO model
     model: str = "testbed"
+    #: what a parked bus's auxiliaries draw (``[parked]``; the executor applies it)
+    parked: ParkedAuxRule = ParkedAuxRule()
 
 
 @dataclass(frozen=True)
@@ -185,7 +191,8 @@ class Wiring:
                            initial_soc=p.initial_soc, trace_every_s=s.trace_every_s,
                            battery=p.battery, sensors=p.sensors, passengers=p.passengers, fleet=p.fleet,
                            bus_ids=instance.fleet.all_ids, ecp_mode=self.prediction.ecp_variant,
-                           probe_every_s=self.prediction.probe_every_s, plant_model=p.model)
+                           probe_every_s=self.prediction.probe_every_s, plant_model=p.model,
+                           parked=p.parked)
 
 
 def _plant_battery(scenario: Scenario) -> BatteryParams:
@@ -213,7 +220,7 @@ def wire(scenario: Scenario) -> Wiring:
     chargers = tuple(Charger(c.charger_id, c.location, c.power_w, c.points, c.cv_threshold_soc, c.efficiency)
                      for c in scenario.chargers)
     plant = PlantWiring(_plant_battery(scenario), scenario.plant.fleet, scenario.plant.sensors,
-                        scenario.plant.passengers, f.initial_soc, scenario.plant.model)
+                        scenario.plant.passengers, f.initial_soc, scenario.plant.model, scenario.parked)
     prediction = PredictionWiring(m.prediction_mode, "adaptive" if m.prediction_mode == "adaptive" else "paper",
                                   m.signal_prior, PROBE_EVERY_S if m.probe_speeds else 0.0)
     if not math.isfinite(scenario.outputs.trace_every_s):
@@ -225,7 +232,9 @@ def wire(scenario: Scenario) -> Wiring:
         fleet=FleetWiring(f.buses, f.spares, f.depot, f.min_turnaround_s, f.battery()),
         chargers=chargers,
         tariff=TouTariff(tuple((b.start_s, b.eur_per_kwh) for b in scenario.tariff.bands)),
-        planner=scenario.planning,
+        # the planner books the rule the executor applies (warm layover, then standby + rewarm)
+        planner=dataclasses.replace(scenario.planning, parked_rule=scenario.parked,
+                                    parked_rewarm_j=cabin_rewarm_energy_j(scenario.plant.fleet)),
         static_dispatch=StaticDispatchConfig(scenario.planning.min_charge_s),
         dynamic=scenario.dynamic,
         plant=plant,

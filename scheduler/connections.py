@@ -5,7 +5,9 @@ Its charging opportunity is (A) the charger at ``dest_i`` during ``[arr_i, dep_j
 else (B) the depot charger via the depot during
 ``[arr_i + dh(dest_i, depot), dep_j - dh(depot, orig_j)]``; only windows of at least ``min_charge_s``
 count. A parked bus draws ``parked_power_w`` (its auxiliaries) over the whole idle gap
-``dep_j - dh(dest_i, orig_j) - arr_i``; it is added to the connection's deadhead energies (also
+``dep_j - dh(dest_i, orig_j) - arr_i``, or under a parked-bus rule ``parked_rule``
+(:meth:`scheduler.parked.ParkedAuxRule.planned_energy_j`: warm for the layover, then standby, plus
+the cabin's rewarm ``parked_rewarm_j``, the rule the co-simulation applies); it is added to the connection's deadhead energies (also
 while charging, which is conservative: a plugged-in bus's auxiliaries run on the charger).
 Planning uses the linear (CC) part of the charger only: energy added is
 ``min(P*eta*duration, cap - e)`` with ``cap = min(soc_max, cv_threshold) * C``, which the CC-CV physics
@@ -19,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from scheduler.model import Instance
+from scheduler.parked import ParkedAuxRule
 
 
 @dataclass(frozen=True, eq=False)
@@ -34,17 +37,27 @@ class TripArrays:
     pullout_energy_j: np.ndarray
     arrival_buffer_j: float = 0.0
     parked_power_w: float = 0.0
+    parked_rule: ParkedAuxRule | None = None
+    parked_rewarm_j: float = 0.0
 
     @classmethod
     def build(cls, instance: Instance, energy_j: np.ndarray, arrival_buffer_soc: float = 0.0,
-              parked_power_w: float = 0.0) -> "TripArrays":
+              parked_power_w: float = 0.0, parked_rule: ParkedAuxRule | None = None,
+              parked_rewarm_j: float = 0.0) -> "TripArrays":
         tt, dh = instance.timetable, instance.deadheads
         orig = np.array([dh.idx(t.origin) for t in tt.trips])
         dest = np.array([dh.idx(t.destination) for t in tt.trips])
         depot = dh.idx(instance.fleet.depot)
         return cls(tt.column("departure_s").astype(float), tt.column("arrival_s").astype(float), orig, dest,
                    np.asarray(energy_j, dtype=float), dh.time_s[depot, orig], dh.energy_j[depot, orig],
-                   arrival_buffer_soc * instance.fleet.battery.capacity_j, float(parked_power_w))
+                   arrival_buffer_soc * instance.fleet.battery.capacity_j, float(parked_power_w),
+                   parked_rule, float(parked_rewarm_j))
+
+    def parked_energy_j(self, gap_s: np.ndarray) -> np.ndarray:
+        """Pack energy of a bus parked for ``gap_s`` [s] (module docstring)."""
+        if self.parked_rule is None:
+            return self.parked_power_w * np.maximum(gap_s, 0.0)
+        return self.parked_rule.planned_energy_j(gap_s, self.parked_power_w, self.parked_rewarm_j)
 
 
 def charger_by_location(instance: Instance) -> np.ndarray:
@@ -64,7 +77,7 @@ def connect(instance: Instance, ta: TripArrays, i: np.ndarray, j: np.ndarray, mi
     di, oj = ta.destination[i], ta.origin[j]
     gap_end = ta.departure_s[j] - dh.time_s[di, oj]
     feasible = gap_end >= ta.arrival_s[i] + instance.min_turnaround_s
-    parked = ta.parked_power_w * np.maximum(gap_end - ta.arrival_s[i], 0.0)
+    parked = ta.parked_energy_j(gap_end - ta.arrival_s[i])
     d0 = dh.energy_j[di, oj] + parked
     power = np.array([c.power_w * c.efficiency for c in instance.chargers] + [0.0])
     cap_soc = np.array([min(b.soc_max, c.cv_threshold_soc) for c in instance.chargers] + [0.0])

@@ -40,7 +40,8 @@ def solve_heuristic(instance: Instance, config: StaticPlanConfig = StaticPlanCon
     b = instance.fleet.battery
     C = b.capacity_j
     energy = planning_energy(instance, config.safety_margin)
-    ta = TripArrays.build(instance, energy, config.arrival_buffer_soc, config.parked_power_w)
+    ta = TripArrays.build(instance, energy, config.arrival_buffer_soc, config.parked_power_w,
+                          config.parked_rule, config.parked_rewarm_j)
     lb = start_energy_lower_bound(instance, ta)
     trips = instance.timetable.trips
     last: list[int] = []
@@ -98,4 +99,4 @@ def solve_heuristic(instance: Instance, config: StaticPlanConfig = StaticPlanCon
     fleet = len(blocks)
     return Plan(blocks, tuple(slots), "heuristic", "feasible", time.perf_counter() - t0,
                 fleet_lower_bound(instance, energy), config.safety_margin, float(fleet * config.fleet_weight_eur), config.arrival_buffer_soc,
-                config.parked_power_w)
+                config.parked_power_w, config.parked_rule, config.parked_rewarm_j)

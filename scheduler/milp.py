@@ -77,7 +77,8 @@ def solve_milp(instance: Instance, config: StaticPlanConfig = StaticPlanConfig()
     C = b.capacity_j / u
     M = 2.0 * C
     energy_j = planning_energy(instance, config.safety_margin)
-    ta = TripArrays.build(instance, energy_j, config.arrival_buffer_soc, config.parked_power_w)
+    ta = TripArrays.build(instance, energy_j, config.arrival_buffer_soc, config.parked_power_w,
+                          config.parked_rule, config.parked_rewarm_j)
     energy = energy_j / u
     n = len(energy)
     lb = start_energy_lower_bound(instance, ta) / u
@@ -179,4 +180,4 @@ def solve_milp(instance: Instance, config: StaticPlanConfig = StaticPlanConfig()
     status = "optimal" if res.status == 0 else "limit"  # node or time limit: best found
     return Plan(tuple(blocks), tuple(slots), "milp", status, time.perf_counter() - t0,
                 fleet_lower_bound(instance, energy_j), config.safety_margin, float(res.fun), config.arrival_buffer_soc,
-                config.parked_power_w)
+                config.parked_power_w, config.parked_rule, config.parked_rewarm_j)

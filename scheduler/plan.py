@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ecp.errors import InputError
 from scheduler.connections import TripArrays, connect, simulate_block
 from scheduler.model import Instance
+from scheduler.parked import ParkedAuxRule
 
 
 #: how the static plan is solved: "auto" (MILP up to ``milp_max_trips`` trips, else the
@@ -54,6 +55,11 @@ class StaticPlanConfig:
     energy_source: str = "ecp"
     running_time_percentile: float = 85.0
     energy_percentile: float = 95.0
+    #: the parked-bus rule the executor applies (``[parked]``, set by the wiring, not a
+    #: ``[planning]`` key): None books ``parked_power_w`` over the whole gap
+    parked_rule: ParkedAuxRule | None = field(default=None, metadata={"internal": True})
+    #: energy that brings a cold cabin back to its set point [J] (wiring: the plant's cabin)
+    parked_rewarm_j: float = field(default=0.0, metadata={"internal": True})
 
     def __post_init__(self) -> None:
         lo, hi = SAFETY_MARGIN_RANGE
@@ -74,6 +80,10 @@ class StaticPlanConfig:
             raise InputError(f"method: expected one of {', '.join(PLAN_METHODS)}, got {self.method!r}")
         if not (np.isfinite(self.parked_power_w) and self.parked_power_w >= 0.0):
             raise InputError(f"parked_power_w: must be >= 0, got {self.parked_power_w!r}")
+        if not (np.isfinite(self.parked_rewarm_j) and self.parked_rewarm_j >= 0.0):
+            raise InputError(f"parked_rewarm_j: must be >= 0, got {self.parked_rewarm_j!r}")
+        if self.parked_rule is not None and not isinstance(self.parked_rule, ParkedAuxRule):
+            raise InputError(f"parked_rule: must be a ParkedAuxRule or None, got {self.parked_rule!r}")
         if self.charge_credit_eur_per_kwh is not None and not self.charge_credit_eur_per_kwh >= 0.0:
             raise InputError(f"charge_credit_eur_per_kwh: must be >= 0 or None, got {self.charge_credit_eur_per_kwh!r}")
         if self.energy_source not in ("ecp", "history"):
@@ -124,6 +134,8 @@ class Plan:
     objective: float
     arrival_buffer_soc: float = 0.0
     parked_power_w: float = 0.0
+    parked_rule: ParkedAuxRule | None = None
+    parked_rewarm_j: float = 0.0
 
     @property
     def fleet_size(self) -> int:
@@ -141,7 +153,7 @@ def check_plan(plan: Plan, instance: Instance, min_charge_s: float = 0.0) -> lis
     """All violations of a plan: coverage, double booking, energy/reserve, charger capacity."""
     tt = instance.timetable
     ta = TripArrays.build(instance, planning_energy(instance, plan.safety_margin), plan.arrival_buffer_soc,
-                          plan.parked_power_w)
+                          plan.parked_power_w, plan.parked_rule, plan.parked_rewarm_j)
     problems: list[str] = []
     seen = [tid for b in plan.blocks for tid in b.trip_ids]
     if sorted(seen) != sorted(t.trip_id for t in tt.trips):

@@ -32,7 +32,8 @@ EXPECTED = {
     "meta.prediction_mode": {"prediction"},
     "meta.signal_prior": {"prediction"},
     "meta.probe_speeds": {"prediction"},
-    "meta.ambient_temperature_c": {"plant"},
+    # the weather also sets the cabin rewarm energy the planner books for a parked bus ([parked])
+    "meta.ambient_temperature_c": {"plant", "planner"},
     "lines": {"timetable"},
     "fleet": {"fleet"},
     "fleet.capacity_j": {"fleet", "plant"},     # the operator's capacity is the plant's pack
@@ -44,6 +45,12 @@ EXPECTED = {
     "planning.min_charge_s": {"planner", "static_dispatch"},
     "dynamic": {"dynamic"},
     "plant": {"plant"},
+    # what a cold cabin costs to rewarm after parking with the auxiliaries off (planner's parked draw)
+    "plant.fleet.aux_scale": {"plant", "planner"},
+    "plant.fleet.cabin.heat_capacity_j_per_k": {"plant", "planner"},
+    "plant.fleet.cabin.heat_set_c": {"plant", "planner"},
+    "plant.fleet.cabin.heating": {"plant", "planner"},
+    "parked": {"plant", "planner"},             # the executor applies it, the planner books it
     "outputs": {"outputs"},
     "outputs.trace_every_s": {"outputs", "sumo"},
 }

@@ -92,6 +92,9 @@ class Engine:
         self._adaptive: list = [None] * n  # each bus's last adaptive ECP: it learns across trips
         self._bus_of_vehicle: dict[str, int] = {}
         self.charger_power_w = np.zeros(n)
+        #: buses parked with their auxiliaries off this step (set by the executor; the plant
+        #: then draws the standby load of ``setup.parked`` and lets the cabin drift)
+        self.aux_off = np.zeros(n, dtype=bool)
         self._trip_rows: list[dict] = []
         self._samples: dict = {}
         self._trace: list[dict] = []
@@ -196,9 +199,11 @@ class Engine:
         if self.external:
             p_ext = np.zeros(n)
             p_ext[idx] = states.electric_power_w
-            sig, truth = self.plant.step(dt, state, self.charger_power_w, traction_power_w=p_ext)
+            sig, truth = self.plant.step(dt, state, self.charger_power_w, self.aux_off,
+                                         self.setup.parked.standby_w, traction_power_w=p_ext)
         else:
-            sig, truth = self.plant.step(dt, state, self.charger_power_w)
+            sig, truth = self.plant.step(dt, state, self.charger_power_w, self.aux_off,
+                                         self.setup.parked.standby_w)
         self.last_truth = truth
         traction_j = truth.traction_power_w * dt
         battery_j = truth.step_energy_j

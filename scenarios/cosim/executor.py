@@ -86,7 +86,8 @@ class _Day:
                 self.started_at[x.index] = now
 
     def step(self) -> None:
-        """One SUMO and plant step with the chargers' power; books the trips that ended."""
+        """One SUMO and plant step with the chargers' power and the parked-bus auxiliary rule;
+        books the trips that ended."""
         power = self.engine.charger_power_w
         power[:] = 0.0
         for x in self.ledger.buses:
@@ -94,6 +95,7 @@ class _Day:
                 # the grid draws power_w; the bus's terminals get power_w * efficiency
                 c = self.instance.charger(x.charger)
                 power[x.index] = c.power_w * c.efficiency
+        self.parked_aux()
         for row in self.engine.step():
             x = self.ledger.buses[self.bus_of_vehicle.pop(row["vehicle_id"])]
             if row["finished"] and row["samples"] >= 2:
@@ -108,6 +110,17 @@ class _Day:
         if live is not None and probe is not None and probe is not self.polled:
             self.polled = probe
             live.update(*probe)
+
+    def parked_aux(self) -> None:
+        """Which standing buses switch their auxiliaries off this step (``setup.parked``):
+        idle or stranded buses whose rule says off; a charging bus is plugged in (its
+        auxiliaries run on the charger), a driving one runs them."""
+        now, rule, off = self.engine.time_s, self.engine.setup.parked, self.engine.aux_off
+        buses = self.ledger.buses
+        standing = np.array([x.state in (BusState.IDLE, BusState.STRANDED) for x in buses])
+        parked_s = np.array([now - x.arrived_s for x in buses])  # inf: not driven yet
+        plugged = np.array([x.state == BusState.CHARGING for x in buses])
+        off[[x.index for x in buses]] = standing & ~rule.hvac_on(parked_s, plugged)
 
     def book(self) -> None:
         """The plant's truth of the step into the ledger, bus by bus."""

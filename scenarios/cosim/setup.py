@@ -15,6 +15,7 @@ from ecp.errors import InputError
 from scenarios.plant import (BatteryParams, Braking, FleetDistributions, PassengerDemand,
                               SensorParams)
 from scenarios.plant.external import PLANT_MODELS
+from scheduler.parked import ParkedAuxRule
 from sumo_nets.build import BuiltNetwork
 
 __all__ = ["EngineSetup"]
@@ -74,6 +75,9 @@ class EngineSetup:
     #: the truth's traction power: "testbed" (the plant's own) or a SUMO electric model
     #: ("mmpevem", "sumo_energy"; :mod:`scenarios.plant.external`)
     plant_model: str = "testbed"
+    #: what a parked bus's auxiliaries draw (``[parked]``); applied by the dispatched day
+    #: (:mod:`scenarios.cosim.executor`), which knows when each bus arrived and whether it is plugged in
+    parked: ParkedAuxRule = ParkedAuxRule()
 
     def __post_init__(self) -> None:
         if self.plant_model not in PLANT_MODELS:

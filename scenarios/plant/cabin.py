@@ -100,7 +100,7 @@ class CabinParams:
 
 
 def cabin_step(p: CabinParams, cabin_c, ambient_c, passengers, doors_open, dt_s: float,
-               scale=1.0):
+               scale=1.0, on=None):
     r"""Advance the cabin temperatures by ``dt_s`` [s]; returns ``(new_cabin_c, hvac_power_w)``.
 
     Parameters
@@ -110,6 +110,8 @@ def cabin_step(p: CabinParams, cabin_c, ambient_c, passengers, doors_open, dt_s:
     passengers : (n,), passengers on board [-].
     doors_open : (n,) bool, doors open in this step.
     scale : per-bus factor on the electric power of the HVAC [-] (unit-to-unit scatter).
+    on : (n,) bool, where the climate control runs (None: everywhere); where off the cabin
+        drifts with ``Q_0`` alone and draws nothing (a parked, switched-off bus).
 
     Notes
     -----
@@ -129,6 +131,8 @@ def cabin_step(p: CabinParams, cabin_c, ambient_c, passengers, doors_open, dt_s:
     want_cool = np.maximum(c * (t - p.cool_set_c) / p.control_time_s + q0, 0.0)
     heat = np.where(t < p.cool_set_c, np.minimum(want_heat, p.heating_capacity_w), 0.0)
     cool = np.where(t > p.heat_set_c, np.minimum(want_cool, p.cooling_capacity_w), 0.0)
+    if on is not None:
+        heat, cool = np.where(on, heat, 0.0), np.where(on, cool, 0.0)
     t_new = t + dt_s * (heat - cool + q0) / c
     power = scale * (heat / p.heating_cop(amb) + cool / p.cop_cool)
     return t_new, power

@@ -199,13 +199,14 @@ class ExternalTruthPlant:
     def soc(self) -> np.ndarray:
         return self._soc.copy()
 
-    def step(self, dt_s: float, sumo_state, charger_power_w=None, *, traction_power_w):
+    def step(self, dt_s: float, sumo_state, charger_power_w=None, aux_off=None, standby_w: float = 0.0, *,
+             traction_power_w):
         """One step: the testbed plant's sensors with the HV signals of SUMO's power.
 
         ``traction_power_w`` (n,) is the model's power at the inverter DC link [W] (0 for a
         bus not in SUMO; NaN counts as an invalid step and is taken as 0).
         """
-        sig, truth = self.plant.step(dt_s, sumo_state, charger_power_w)
+        sig, truth = self.plant.step(dt_s, sumo_state, charger_power_w, aux_off, standby_w)
         p_ext = np.asarray(traction_power_w, dtype=float)
         if p_ext.shape != self._soc.shape:
             raise InputError(f"ExternalTruthPlant.step.traction_power_w: needs {self._soc.size} values")

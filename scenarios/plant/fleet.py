@@ -309,3 +309,17 @@ def steady_hvac_power_w(c: CabinParams, ambient_c: float, passengers: float = 20
     heat = min(max(-q0, 0.0), c.heating_capacity_w) if t_c <= c.heat_set_c else 0.0
     cool = min(max(q0, 0.0), c.cooling_capacity_w) if t_c >= c.cool_set_c else 0.0
     return float(heat / float(c.heating_cop(t_a)) + cool / c.cop_cool)
+
+
+def cabin_rewarm_energy_j(dist: FleetDistributions) -> float:
+    """Electric energy that brings a cabin left at the ambient temperature back to its set
+    point [J]: ``C |T_set - T_a| / COP`` (heating below ``heat_set_c``, cooling above
+    ``cool_set_c``), at the centre of the HVAC scatter; what a bus parked with its auxiliaries
+    off pays on its next trip, at most (:mod:`scheduler.parked`)."""
+    c, t_a = dist.cabin, float(dist.ambient_temperature_c)
+    scale = _centre(dist.aux_scale)
+    if t_a < c.heat_set_c:
+        return float(scale * c.heat_capacity_j_per_k * (c.heat_set_c - t_a) / float(c.heating_cop(t_a)))
+    if t_a > c.cool_set_c:
+        return float(scale * c.heat_capacity_j_per_k * (t_a - c.cool_set_c) / c.cop_cool)
+    return 0.0

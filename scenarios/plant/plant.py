@@ -241,11 +241,14 @@ class Plant:
 
     # --- per step -----------------------------------------------------------------------
     def step(self, dt_s: float, sumo_state: SumoState,
-             charger_power_w=None) -> tuple[EcpInputs, PlantTruth]:
+             charger_power_w=None, aux_off=None, standby_w: float = 0.0) -> tuple[EcpInputs, PlantTruth]:
         """Advance all buses by ``dt_s`` [s] to the state SUMO reports.
 
         ``charger_power_w`` (optional, array (n,) >= 0) is the power a charger offers each
         bus's terminals in this step [W]; it is netted with the bus's own demand.
+        ``aux_off`` (optional, bool (n,)): buses parked with their auxiliaries switched off
+        (:class:`scheduler.parked.ParkedAuxRule`): no HVAC (the cabin drifts) and the standby
+        load ``standby_w`` [W] instead of the base load.
         """
         check_number("Plant.step", "dt_s", dt_s, low=0, low_open=True)
         st = sumo_state
@@ -272,9 +275,17 @@ class Plant:
         t_new = self._time_s + dt_s
         standstill = st.speed_mps < p.standstill_speed_mps
         doors = self._doors(st, standstill, t_new)
+        off = None
+        if aux_off is not None:
+            off = np.asarray(aux_off, dtype=bool)
+            if off.shape != (n,):
+                raise InputError(f"Plant.step.aux_off: needs {n} booleans")
+            check_number("Plant.step", "standby_w", standby_w, low=0)
         self._cabin_c, aux_w = cabin_step(self._cabin, self._cabin_c, self._ambient_c,
-                                          self._passengers, doors, dt_s, self._hvac_scale)
-        aux_w = aux_w + self._aux_base_w
+                                          self._passengers, doors, dt_s, self._hvac_scale,
+                                          None if off is None else ~off)
+        aux_w = aux_w + (self._aux_base_w if off is None
+                         else np.where(off, np.minimum(standby_w, self._aux_base_w), self._aux_base_w))
         request = p_trac + aux_w - charger
         bat = battery_step(self.battery, self._soc, request, dt_s)
         # Regeneration the pack refuses (full or cold) goes to the friction brakes too.

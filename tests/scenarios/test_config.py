@@ -94,7 +94,8 @@ def test_planning_table_is_the_static_plan_config(tmp_path):
     in_file_units = {"min_charge_s", "parked_power_w"}
     body = "".join(f"{f.name} = {getattr(StaticPlanConfig(), f.name)!r}\n".replace("'", '"')
                    for f in dataclasses.fields(StaticPlanConfig)
-                   if f.name not in in_file_units and getattr(StaticPlanConfig(), f.name) is not None)
+                   if f.name not in in_file_units and getattr(StaticPlanConfig(), f.name) is not None
+                   and not f.metadata.get("internal"))  # set by the wiring from [parked], not keys
     s = load_scenario(_write(tmp_path, MINIMAL + "[planning]\n" + body
                              + "min_charge_min = 4\nparked_power_kw = 1.5\n"))
     assert s.planning == StaticPlanConfig(min_charge_s=240.0, parked_power_w=1500.0)

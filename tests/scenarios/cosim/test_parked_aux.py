@@ -1,0 +1,84 @@
+"""The parked-bus auxiliary rule ([parked], scheduler.parked) in the plant and in a real SUMO day."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ebus.glossary import J_PER_KWH
+from scenarios.app import prepare, run_mode
+from scenarios.config import default_scenario
+from scenarios.plant import FleetDistributions, SumoState, draw_fleet
+from scenarios.plant.fleet import cabin_rewarm_energy_j
+from scenarios.plant.plant import Plant
+from scheduler.parked import ParkedAuxRule
+
+
+def _standing(n):
+    z = np.zeros(n)
+    return SumoState(z, z, z, z, z, np.zeros(n, bool), np.zeros(n, bool))
+
+
+def test_plant_off_draws_standby_and_the_cabin_cools_then_costs_its_rewarm():
+    dist = FleetDistributions(ambient_temperature_c=-10.0, aux_scale=(1.0, 1.0))
+    plant = Plant(draw_fleet(2, 3, dist), lambda x, y: (x, y), initial_soc=0.9)
+    off = np.array([False, True])
+    for _ in range(3600):  # one hour parked: bus 0 kept warm, bus 1 switched off
+        _, truth = plant.step(1.0, _standing(2), None, off, 300.0)
+    assert truth.aux_power_w[1] == pytest.approx(300.0)
+    assert truth.aux_power_w[0] > 10e3  # heating at -10 C plus the base load
+    assert plant.cabin_temperature_c[1] < -5.0 < 16.0 < plant.cabin_temperature_c[0]
+    e_warm, e_off = truth.energy_j[0], truth.energy_j[1]
+    assert e_off == pytest.approx(300.0 * 3600.0, rel=0.02)
+    # switched on again, the cold cabin is brought back; the planner's rewarm energy bounds the
+    # extra (the cold cabin also loses less heat while it warms up)
+    before = truth.energy_j.copy()
+    for _ in range(3600):
+        _, truth = plant.step(1.0, _standing(2), None, np.array([False, False]), 300.0)
+    extra = (truth.energy_j[1] - before[1]) - (truth.energy_j[0] - before[0])
+    assert abs(plant.cabin_temperature_c[1] - plant.cabin_temperature_c[0]) < 0.5
+    assert 0.2 * cabin_rewarm_energy_j(dist) < extra < cabin_rewarm_energy_j(dist)
+    assert extra < e_warm - e_off  # switching off paid: the rewarm costs less than the hour warm
+
+
+def test_planned_parked_energy_matches_the_rule():
+    r = ParkedAuxRule()
+    g = np.array([0.0, 300.0, 600.0, 3600.0])
+    e = r.planned_energy_j(g, 11e3, rewarm_j=6 * J_PER_KWH)
+    assert e[:3].tolist() == [0.0, 11e3 * 300, 11e3 * 600]
+    assert e[3] == pytest.approx(11e3 * 600 + 300 * 3000 + 6 * J_PER_KWH)
+    assert ParkedAuxRule("always_on").planned_energy_j(g, 11e3).tolist() == (11e3 * g).tolist()
+
+
+@pytest.fixture(scope="module")
+def short_day(tmp_path_factory):
+    """The default morning's first three departures (06:00-06:05): 7 of the 10 buses stand all day."""
+    prep = prepare(default_scenario(), until="06:06")
+    return prep, run_mode("static", prep, tmp_path_factory.mktemp("parked"))
+
+
+def test_a_real_day_parked_buses_follow_the_rule(short_day):
+    prep, res = short_day
+    soc = res.day.soc_series
+    cap = prep.instance.fleet.battery.capacity_j
+    drove = set(res.per_trip.loc[res.per_trip.status == "served", "bus_id"])
+    assert len(drove) == 3
+    t0, t1 = soc.time_s.min(), soc.time_s.max()
+    assert t1 - t0 > 1800
+    charged = set(soc.loc[soc.state == "charging", "bus_id"])  # plugged in: the charger feeds them
+    idle = soc[~soc.bus_id.isin(drove | charged)]
+    assert idle.bus_id.nunique() >= 3
+    for bus, g in idle.groupby("bus_id"):
+        g = g.sort_values("time_s")
+        draw_w = (g.soc.iloc[0] - g.soc.iloc[-1]) * cap / (g.time_s.iloc[-1] - g.time_s.iloc[0])
+        assert draw_w == pytest.approx(prep.wiring.plant.parked.standby_w, rel=0.05), bus  # not ~11 kW
+    # a bus back from its trip: warm for the layover (keep_warm 10 min), then standby
+    trips = res.per_trip[res.per_trip.status == "served"]
+    arr = float(trips.actual_arrival_s.iloc[0])
+    g = soc[(soc.bus_id == trips.bus_id.iloc[0]) & (soc.state == "idle")].set_index("time_s").soc
+    g = g[g.index >= arr]
+    layover = g[g.index <= arr + 540]
+    parked = g[g.index >= arr + 660]
+    if len(layover) > 2 and len(parked) > 2:
+        warm_w = (layover.iloc[0] - layover.iloc[-1]) * cap / (layover.index[-1] - layover.index[0])
+        off_w = (parked.iloc[0] - parked.iloc[-1]) * cap / (parked.index[-1] - parked.index[0])
+        assert warm_w > 5e3 and off_w < 500.0
