@@ -43,8 +43,10 @@ from scenarios.instance import build_instance
 from scenarios.live_traffic import LiveTraffic, line_edges_of
 from scenarios.modes import OnlineModes, signal_prior_of
 from scenarios.outputs import preflight_output_dir, staged_output
+from scenarios.planning_history import cached_history
 from scenarios.wiring import Wiring, wire
 from scheduler.dynamic import DynamicDispatcher
+from scheduler.history import plan_config_with_history, planning_instance
 from scheduler.ledger import DayResult
 from scheduler.model import Instance, Timetable
 from scheduler.plan import Plan
@@ -72,6 +74,8 @@ class Prepared:
     built: BuiltNetwork
     instance: Instance
     plan: Plan
+    #: the planning history used (energy_source "history"): directory, seeds, trips; else None
+    history: dict | None = None
 
 
 @dataclass
@@ -118,14 +122,34 @@ def cut_until(instance, until: str | None):
     return dataclasses.replace(instance, timetable=Timetable(keep))
 
 
-def prepare(scenario, until: str | None = None) -> Prepared:
-    """Wiring, network, problem instance and static plan of a scenario (optionally cut at ``until``)."""
+def prepare(scenario, until: str | None = None, history_cache=None) -> Prepared:
+    """Wiring, network, problem instance and static plan of a scenario (optionally cut at ``until``).
+
+    ``[planning] energy_source = "history"``: the plan, and both dispatchers, work on the
+    planning history's percentiles (:func:`scenarios.planning_history.cached_history`, simulated
+    once per scenario with seeds disjoint from the evaluated one, under ``history_cache``)."""
     w = wire(scenario)
     built = build_network(w.network)
     facts = {ln.line_id: line_facts(built, ln.line_id, w.plant.fleet) for ln in w.timetable.lines}
     instance = cut_until(build_instance(w, built, facts), until)
-    plan = plan_static(instance, w.planner)
-    return Prepared(scenario, w, built, instance, plan)
+    planner, history_info = w.planner, None
+    if planner.energy_source == "history":
+        history, where, spent = cached_history(scenario, until, history_day, history_cache)
+        history.check_disjoint([w.day.seed])
+        instance = planning_instance(instance, planner, history)
+        planner = plan_config_with_history(planner, history)
+        history_info = {"dir": str(where), "seeds": list(history.seeds), "trips": len(history.trips),
+                        "parked_power_w": history.parked_power_w, "simulated_now_s": round(spent, 1)}
+    plan = plan_static(instance, planner)
+    return Prepared(scenario, w, built, instance, plan, history_info)
+
+
+def history_day(scenario, work: Path, until: str | None):
+    """One ordinary day of a planning history: the scenario in static mode (ECP planning), in
+    SUMO; returns its trip table, SOC samples and the pack capacity [J]."""
+    prep = prepare(scenario, until)
+    r = run_mode(RunMode.STATIC.value, prep, work)
+    return r.per_trip, r.day.soc_series, prep.instance.fleet.battery.capacity_j
 
 
 def run_scenario(scenario, out: Path, modes=RUN_MODES, until: str | None = None):
@@ -140,7 +164,8 @@ def run_scenario(scenario, out: Path, modes=RUN_MODES, until: str | None = None)
     prep = prepare(scenario, until)
     plan = prep.plan
     record = {"scenario": scenario.to_dict(), "seed": prep.wiring.day.seed, "until": until,
-              "plan": {"method": plan.method, "fleet_size": plan.fleet_size, "status": plan.status}}
+              "plan": {"method": plan.method, "fleet_size": plan.fleet_size, "status": plan.status},
+              "planning_history": prep.history}
     with staged_output(out) as stage:
         results = [run_mode(mode, prep, stage / "work" / mode) for mode in modes]
         summaries = [_jsonable(r.summary) for r in results]
@@ -222,6 +247,7 @@ def run_mode(mode: str, prep: Prepared, work_dir: Path) -> ModeResult:
                    prediction_mode=w.prediction.mode, plan_on=w.dynamic.plan_on,
                    probe_speeds=w.prediction.probe_every_s > 0,
                    plan_method=plan.method, plan_fleet_size=plan.fleet_size,
+                   plan_energy_source=w.planner.energy_source,
                    plan_lower_bound=plan.lower_bound.value if plan.lower_bound else None,
                    sumo_teleports=eng.teleports, sumo_collisions=eng.collisions,
                    commands_rejected=len(run.day.rejected), wall_time_s=round(time.perf_counter() - t0, 1))

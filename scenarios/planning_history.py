@@ -8,21 +8,32 @@ evaluated seeds. The trips that drove their whole route give per line and hourly
 running times and battery energies, the idle buses' SOC the parked draw
 (:mod:`scheduler.history`). Writes ``history_trips.parquet`` and ``history.json`` (seeds,
 parked draw) into ``--out`` (default ``out/history``); :func:`load_history` reads them back.
+
+The main job (``[planning] energy_source = "history"``) calls :func:`cached_history`: the history
+of the scenario as it stands (every key but the seed and ``energy_source``, and ``--until``) lives
+in ``<cache>/history/<hash>/`` (``$EBUS_CACHE``, default ``~/.cache/ebus-testbed``, as the
+networks); it is simulated once (``history_days`` static SUMO days) and read back afterwards.
+Delete the directory to rebuild it (the hash does not include the code version).
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import json
+import shutil
 import sys
+import tempfile
+import time
 from pathlib import Path
+from typing import Callable
 
 import pandas as pd
 
 from ecp.errors import InputError
 from scheduler.history import PlanningHistory, parked_power_from_soc, trips_from_day
-from scenarios.app import run_scenario
-from scenarios.config import default_scenario, load_scenario
+from scenarios.config import Scenario, default_scenario, load_scenario
+from sumo_nets.cache import cache_root
 
 #: history seeds start here, far from the evaluated seeds (1, 2, ... in the sweeps)
 HISTORY_SEED_BASE = 10_000
@@ -35,20 +46,60 @@ def history_seeds(n_days: int, base: int = HISTORY_SEED_BASE) -> tuple[int, ...]
     return tuple(range(base, base + n_days))
 
 
-def simulate_history(scenario, seeds, out: Path, until: str | None = None) -> PlanningHistory:
+#: one ordinary day: (scenario with its seed, work directory, until) -> (trip table, SOC samples,
+#: pack capacity [J]); the main job's :func:`scenarios.app.history_day`
+DayRunner = Callable[[Scenario, Path, "str | None"], tuple[pd.DataFrame, pd.DataFrame, float]]
+
+
+def simulate_history(scenario, seeds, out: Path, until: str | None, run_day: DayRunner) -> PlanningHistory:
     """Run one ordinary day per seed (static mode, ECP planning) and collect the history."""
 
     ecp_planning = dataclasses.replace(scenario.planning, energy_source="ecp")
     trips, parked = [], []
     for seed in seeds:
         day = dataclasses.replace(scenario.replace(seed=int(seed)), planning=ecp_planning)
-        where = out / f"seed_{seed}"
-        _, per_trip, instance, _ = run_scenario(day, where, ("static",), until)
+        per_trip, soc, capacity_j = run_day(day, out / f"seed_{seed}", until)
         trips.append(trips_from_day(per_trip))
-        soc = pd.read_parquet(where / "soc_static.parquet")
-        parked.append(parked_power_from_soc(soc, instance.fleet.battery.capacity_j))
+        parked.append(parked_power_from_soc(soc, capacity_j))
     return PlanningHistory(pd.concat(trips, ignore_index=True), float(sum(parked) / len(parked)),
                            tuple(int(s) for s in seeds))
+
+
+def history_key(scenario: Scenario, until: str | None) -> str:
+    """What the history depends on: the scenario without its seed and energy source, and ``until``."""
+    data = scenario.to_dict()
+    data["meta"].pop("seed", None)
+    data["planning"].pop("energy_source", None)
+    text = json.dumps({"scenario": data, "until": until}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def cached_history(scenario: Scenario, until: str | None, run_day: DayRunner,
+                   cache_dir=None, progress=print) -> tuple[PlanningHistory, Path, float]:
+    """The scenario's planning history from the cache, simulated first if absent.
+
+    Returns (history, its directory, seconds spent simulating it now: 0 when read from the cache).
+    The days run in a temporary sibling and are moved into place complete: a killed build leaves
+    no half history behind.
+    """
+    where = cache_root(cache_dir) / "history" / history_key(scenario, until)
+    if (where / "history.json").is_file():
+        return load_history(where), where, 0.0
+    seeds = history_seeds(scenario.planning.history_days)
+    progress(f"planning history: simulating {len(seeds)} ordinary day(s), seeds {seeds[0]}-{seeds[-1]}, "
+             f"into {where} (once; cached)")
+    t0 = time.perf_counter()
+    where.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=where.name + ".", dir=where.parent))
+    try:
+        history = simulate_history(scenario, seeds, tmp / "days", until, run_day)
+        save_history(history, tmp)
+        shutil.rmtree(tmp / "days", ignore_errors=True)  # the days' outputs are not needed again
+        tmp.rename(where)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return history, where, time.perf_counter() - t0
 
 
 def save_history(history: PlanningHistory, out: Path) -> None:
@@ -79,7 +130,9 @@ def main(argv=None) -> int:
         if args.scenario is not None and not args.scenario.is_file():
             raise InputError(f"--scenario: {args.scenario}: file not found")
         scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
-        history = simulate_history(scenario, history_seeds(args.days), args.out, args.until)
+        from scenarios.app import history_day  # app imports this module (a cycle)
+
+        history = simulate_history(scenario, history_seeds(args.days), args.out, args.until, history_day)
         save_history(history, args.out)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -55,6 +55,8 @@ class StaticPlanConfig:
     energy_source: str = "ecp"
     running_time_percentile: float = 85.0
     energy_percentile: float = 95.0
+    #: ordinary days simulated for the planning history (energy_source "history")
+    history_days: int = 3
     #: the parked-bus rule the executor applies (``[parked]``, set by the wiring, not a
     #: ``[planning]`` key): None books ``parked_power_w`` over the whole gap
     parked_rule: ParkedAuxRule | None = field(default=None, metadata={"internal": True})
@@ -86,6 +88,8 @@ class StaticPlanConfig:
             raise InputError(f"parked_rule: must be a ParkedAuxRule or None, got {self.parked_rule!r}")
         if self.charge_credit_eur_per_kwh is not None and not self.charge_credit_eur_per_kwh >= 0.0:
             raise InputError(f"charge_credit_eur_per_kwh: must be >= 0 or None, got {self.charge_credit_eur_per_kwh!r}")
+        if not (isinstance(self.history_days, int) and 1 <= self.history_days <= 50):
+            raise InputError(f"history_days: must be an integer in [1, 50], got {self.history_days!r}")
         if self.energy_source not in ("ecp", "history"):
             raise InputError(f"energy_source: expected one of ecp, history, got {self.energy_source!r}")
         for name in ("running_time_percentile", "energy_percentile"):

@@ -1,0 +1,55 @@
+"""[planning] energy_source = "history" in the main job: a cached history of ordinary SUMO days
+with seeds disjoint from the evaluated day, planned and dispatched on (a real, short run)."""
+import json
+
+import numpy as np
+import pytest
+
+from ecp.errors import InputError
+from scenarios.app import prepare
+from scenarios.config import default_scenario
+from scenarios.planning_history import HISTORY_SEED_BASE, history_key
+from scheduler.run import main
+
+UNTIL = "06:06"  # X1 06:00, X2 06:05, X3 06:00
+
+
+def scenario(**kw):
+    return default_scenario().replace(**{"planning.energy_source": "history", "planning.history_days": 1, **kw})
+
+
+def test_history_is_simulated_once_then_read_from_the_cache():
+    # the cache root is $EBUS_CACHE: the suite's temporary one (tests/conftest.py)
+    first = prepare(scenario(), UNTIL)
+    assert first.history["seeds"] == [HISTORY_SEED_BASE] and first.history["simulated_now_s"] > 0
+    assert first.history["trips"] == 3
+    again = prepare(scenario(seed=2), UNTIL)  # another seed: same history
+    assert again.history["simulated_now_s"] == 0.0 and again.history["dir"] == first.history["dir"]
+    # the plan is made on the history's percentiles, not the ECP's empty-road energies
+    ecp = prepare(default_scenario(), UNTIL)
+    e_hist = first.instance.timetable.column("planned_energy_j")
+    assert not np.allclose(e_hist, ecp.instance.timetable.column("planned_energy_j"))
+    assert first.plan.parked_power_w == pytest.approx(first.history["parked_power_w"])
+    # another scenario (more trips) is another history
+    assert history_key(scenario(), UNTIL) != history_key(scenario(), "06:20")
+    assert history_key(scenario(), UNTIL) != history_key(scenario(**{"fleet.battery_kwh": 200.0}), UNTIL)
+
+
+def test_an_evaluated_seed_inside_the_history_is_refused():
+    with pytest.raises(InputError, match="also an evaluated seed"):
+        prepare(scenario(seed=HISTORY_SEED_BASE), UNTIL)
+
+
+def test_the_main_job_runs_on_a_history_from_a_scenario_file(tmp_path):
+    from scenarios.config import DEFAULT_PATH
+
+    text = DEFAULT_PATH.read_text().replace("[planning]\n", '[planning]\nenergy_source = "history"\nhistory_days = 1\n')
+    path = tmp_path / "history.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    assert main(["--scenario", str(path), "--mode", "static", "--until", UNTIL, "--out", str(out)]) == 0
+    (s,) = json.loads((out / "summary.json").read_text())
+    assert s["plan_energy_source"] == "history" and s["trips_served"] == 3
+    rec = json.loads((out / "scenario.json").read_text())
+    assert rec["planning_history"]["seeds"] == [HISTORY_SEED_BASE]
+    assert rec["planning_history"]["simulated_now_s"] == 0.0  # built by the first test
