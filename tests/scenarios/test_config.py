@@ -14,6 +14,7 @@ from ecp.errors import InputError
 from scenarios.config import (DEFAULT_PATH, Scenario, default_scenario, format_hhmm,
                               load_scenario, parse_hhmm)
 from scheduler.dynamic import DynamicConfig
+from scheduler.parked import ParkedAuxRule
 from scheduler.plan import StaticPlanConfig
 from sumo_nets.build import known_networks
 
@@ -75,7 +76,9 @@ def test_default_scenario_values():
     # the plant's buses feel the scenario's weather
     assert s.plant.fleet.ambient_temperature_c == 0.0 and s.plant.fleet.cabin.heating == "resistive"
     assert s.planning == StaticPlanConfig(safety_margin=1.15, arrival_buffer_soc=0.03, min_charge_s=300.0,
-                                          milp_time_limit_s=60.0, milp_node_limit=300, method="auto")
+                                          milp_time_limit_s=60.0, milp_node_limit=300, method="auto",
+                                          parked_power_w=17e3)
+    assert s.parked == ParkedAuxRule("operator", keep_warm_s=600.0, standby_w=300.0)
 
 
 def test_text_and_file_give_the_same_scenario(tmp_path):

@@ -11,6 +11,14 @@ from scheduler.run import main
 pytestmark = pytest.mark.sumo
 
 
+def layovers_s(trips: pd.DataFrame) -> np.ndarray:
+    """Departure minus the same bus's previous arrival over the served trips of trips.parquet [s]."""
+    served = trips[trips["status"] == "served"].sort_values("actual_departure_s")
+    gaps = [g["actual_departure_s"].to_numpy()[1:] - g["actual_arrival_s"].to_numpy()[:-1]
+            for _, g in served.groupby(["mode", "bus_id"])]
+    return np.concatenate(gaps) if gaps else np.array([])
+
+
 @pytest.fixture(scope="module")
 def out(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
@@ -96,6 +104,9 @@ def test_the_dispatcher_runs_on_every_prediction_mode(mode, plan_on, until, prob
     served = trips[trips["status"] == "served"]
     assert served["predicted_battery_at_start_kwh"].notna().all()
     assert 0 <= s["battery_pe_start_mean_percent"] < 60
+    # no served trip leaves less than the minimum turnaround after its bus arrived (from the outputs)
+    gaps = layovers_s(trips)
+    assert len(gaps) >= 1 and gaps.min() >= 5 * 60 - 1e-6 and s["layover_violations"] == 0
     if mode == "calibrated":
         # 11 trips until 07:00: the P90 exists once three trips are done, for the later ones
         with_p90 = served[served["predicted_p90_at_start_kwh"].notna()]
