@@ -60,7 +60,9 @@ def simulate_history(scenario, seeds, out: Path, until: str | None, run_day: Day
         day = dataclasses.replace(scenario.replace(seed=int(seed)), planning=ecp_planning)
         per_trip, soc, capacity_j = run_day(day, out / f"seed_{seed}", until)
         trips.append(trips_from_day(per_trip))
-        parked.append(parked_power_from_soc(soc, capacity_j))
+        rule = scenario.parked
+        parked.append(parked_power_from_soc(soc, capacity_j,
+                                            rule.keep_warm_s if rule.rule == "operator" else None))
     return PlanningHistory(pd.concat(trips, ignore_index=True), float(sum(parked) / len(parked)),
                            tuple(int(s) for s in seeds))
 

@@ -132,12 +132,25 @@ def trips_from_day(per_trip: pd.DataFrame) -> pd.DataFrame:
                          "battery_energy_j": d[col].to_numpy(float) * J_PER_KWH})
 
 
-def parked_power_from_soc(soc_series: pd.DataFrame, capacity_j: float) -> float:
+def parked_power_from_soc(soc_series: pd.DataFrame, capacity_j: float,
+                          layover_s: float | None = None) -> float:
     """Mean pack draw of idle (parked, not charging) buses [W] from a day's SOC samples: the SOC
-    drop between consecutive samples of a bus idle at both, over their time."""
+    drop between consecutive samples of a bus idle at both, over their time.
+
+    ``layover_s`` (the parked rule's ``keep_warm_s``): only the samples within that time after a
+    bus came back from a trip (its layover draw, the planner's ``parked_power_w``; the standby
+    after it is the rule's own); buses idle since the start of the day are left out."""
     drops, spans = [], []
     for _, g in soc_series.sort_values("time_s").groupby("bus_id"):
-        idle = (g["state"].to_numpy() == "idle")
+        state = g["state"].to_numpy()
+        idle = state == "idle"
+        if layover_s is not None:
+            t = g["time_s"].to_numpy(float)
+            back = np.full(len(t), np.nan)  # time of the first idle sample after a trip
+            for k in range(1, len(t)):
+                if idle[k]:
+                    back[k] = t[k] if state[k - 1] == "on_trip" else back[k - 1]
+            idle = idle & np.isfinite(back) & (t - np.nan_to_num(back, nan=np.inf) <= layover_s)
         both = idle[1:] & idle[:-1]
         ds = -np.diff(g["soc"].to_numpy(float))[both]
         dt = np.diff(g["time_s"].to_numpy(float))[both]

@@ -15,7 +15,9 @@ UNTIL = "06:06"  # X1 06:00, X2 06:05, X3 06:00
 
 
 def scenario(**kw):
-    return default_scenario().replace(**{"planning.energy_source": "history", "planning.history_days": 1, **kw})
+    # parked_power_kw 0: the planner takes the layover draw from the history
+    return default_scenario().replace(**{"planning.energy_source": "history", "planning.history_days": 1,
+                                         "planning.parked_power_kw": 0.0, **kw})
 
 
 def test_history_is_simulated_once_then_read_from_the_cache():

@@ -29,6 +29,11 @@ def test_band_percentiles_and_parked_draw():
                         "soc": [0.5, 0.49, 0.6, 0.59], "state": ["idle", "idle", "charging", "idle"]})
     # only the idle-idle step counts: 1 % of 100 J over 60 s
     assert parked_power_from_soc(soc, 100.0) == pytest.approx(1.0 / 60.0)
+    # the layover draw: only the samples within layover_s after a trip (idle since the start: out)
+    soc = pd.DataFrame({"bus_id": ["b"] * 6, "time_s": [0.0, 60.0, 120.0, 180.0, 240.0, 300.0],
+                        "soc": [0.5, 0.49, 0.40, 0.38, 0.36, 0.359],
+                        "state": ["idle", "idle", "on_trip", "idle", "idle", "idle"]})
+    assert parked_power_from_soc(soc, 100.0, layover_s=60.0) == pytest.approx(2.0 / 60.0)
     with pytest.raises(InputError, match="seed 7"):
         h.check_disjoint([1, 7])
 
