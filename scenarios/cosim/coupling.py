@@ -230,6 +230,9 @@ class SumoSession:
         """Take a bus out of the simulation (e.g. stranded)."""
         if vehicle_id in self._tracked_set:
             try:
+                # unsubscribe first: a bus removed before SUMO inserted it (lane full) keeps its
+                # subscription, and the next step fails with "Vehicle ... is not known"
+                libsumo.vehicle.unsubscribe(vehicle_id)
                 libsumo.vehicle.remove(vehicle_id)
             except libsumo.TraCIException:
                 pass  # already gone

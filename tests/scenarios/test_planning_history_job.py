@@ -46,6 +46,7 @@ def test_the_main_job_runs_on_a_history_from_a_scenario_file(tmp_path):
     from scenarios.config import DEFAULT_PATH
 
     text = DEFAULT_PATH.read_text().replace("[planning]\n", '[planning]\nenergy_source = "history"\nhistory_days = 1\n')
+    text = text.replace("parked_power_kw = 17.0", "parked_power_kw = 0.0")  # the scenario of the first test
     path = tmp_path / "history.toml"
     path.write_text(text)
     out = tmp_path / "out"
