@@ -20,7 +20,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import pandas as pd
@@ -48,15 +50,17 @@ def study_instance(n_buses: int) -> Instance:
                               terminal_charger_w=150e3, terminal_points=1, seed=0)
 
 
-def one_day(policy: str, n_buses: int, plan, traffic: str, seed: int, dt_s: float) -> dict:
-    inst = study_instance(n_buses)
+def one_day(policy: str, n_buses: int, plan, traffic: str, seed: int, dt_s: float,
+            instance_of: Callable[[int], Instance] = study_instance,
+            dynamic: DynamicConfig = DynamicConfig()) -> dict:
+    inst = instance_of(n_buses)
     rules = None
     if policy == "static":
         d = StaticDispatcher(plan, inst)
     elif policy == "static_as_planned":
         d, rules = StaticDispatcher(plan, inst, policy="as_planned"), LedgerRules.of(inst, False)
     else:
-        d = DynamicDispatcher(inst, plan, DynamicConfig(use_predictions=policy == "dynamic"))
+        d = DynamicDispatcher(inst, plan, replace(dynamic, use_predictions=policy == "dynamic"))
     s = replay(inst, d, seed=seed, traffic=traffic, config=ReplayConfig(dt_s=dt_s), rules=rules).summary
     return dict(policy=policy, traffic=traffic, seed=seed, buses=n_buses,
                 **{k: s[k] for k in ("trips_planned", "trips_served", "trips_cancelled", "stranded_buses",
@@ -64,9 +68,10 @@ def one_day(policy: str, n_buses: int, plan, traffic: str, seed: int, dt_s: floa
                                      "stored_energy_change_kwh", "net_charging_cost_eur")})
 
 
-def smallest_fleet(policy, plan, lower, traffic, seed, dt_s, max_extra, days) -> int | None:
+def smallest_fleet(policy, plan, lower, traffic, seed, dt_s, max_extra, days,
+                   instance_of=study_instance, dynamic: DynamicConfig = DynamicConfig()) -> int | None:
     for n in range(lower, lower + max_extra + 1):
-        row = one_day(policy, n, plan, traffic, seed, dt_s)
+        row = one_day(policy, n, plan, traffic, seed, dt_s, instance_of, dynamic)
         days.append(row)
         if row["trips_cancelled"] == 0 and row["stranded_buses"] == 0 and row["trips_served"] == row["trips_planned"]:
             return n
@@ -74,17 +79,23 @@ def smallest_fleet(policy, plan, lower, traffic, seed, dt_s, max_extra, days) ->
 
 
 def run_study(seeds, dt_s: float = 20.0, max_extra: int = 6, traffic_levels=TRAFFIC,
-              out: Path | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Every day and the fleets table; with ``out`` both are rewritten after each seed."""
-    base = study_instance(40)
-    plan = plan_static(base, StaticPlanConfig(), "auto")
+              out: Path | None = None, instance_of: Callable[[int], Instance] = study_instance,
+              plan=None, dynamic: DynamicConfig = DynamicConfig()) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Every day and the fleets table; with ``out`` both are rewritten after each seed.
+
+    ``instance_of(n)``: the day with ``n`` buses (default :func:`study_instance`); ``plan``: its
+    static plan (default: planned here on ``instance_of(40)``); ``dynamic``: the dynamic
+    dispatcher's configuration (``use_predictions`` set per policy)."""
+    if plan is None:
+        plan = plan_static(instance_of(40), StaticPlanConfig(), "auto")
     lower = plan.lower_bound.value
     days, fleets = [], []
     for seed in seeds:  # seeds outside: a cut-short study still has every traffic level
         for traffic in traffic_levels:
             for policy in POLICIES:
-                n = smallest_fleet(policy, plan, lower, traffic, seed, dt_s, max_extra, days)
-                at_plan = one_day(policy, plan.fleet_size, plan, traffic, seed, dt_s)
+                n = smallest_fleet(policy, plan, lower, traffic, seed, dt_s, max_extra, days,
+                                   instance_of, dynamic)
+                at_plan = one_day(policy, plan.fleet_size, plan, traffic, seed, dt_s, instance_of, dynamic)
                 fleets.append(dict(policy=policy, traffic=traffic, seed=seed, plan_fleet=plan.fleet_size,
                                    smallest_fleet=np.nan if n is None else n,
                                    late_3min_at_plan_fleet=at_plan["late_departures_3min"],
