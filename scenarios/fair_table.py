@@ -22,7 +22,7 @@ import pandas as pd
 from scipy import stats
 
 from ecp.errors import InputError
-from scenarios.sweep import read_results
+from scenarios.sweep import read_results, read_run, run_file_problem
 
 METRICS = ("trips_served", "trips_cancelled", "stranded_buses", "late_departures_3min",
            "mean_departure_delay_s", "buses_used", "min_soc", "bus_minutes_below_reserve",
@@ -38,10 +38,13 @@ def policy_rows(dirs) -> tuple[pd.DataFrame, pd.DataFrame]:
         s, t, _ = read_results(Path(d))
         if s.empty:
             raise InputError(f"{d}: no finished runs")
-        pred = s.get("dynamic.use_predictions")
-        if pred is None:
-            pred = pd.Series([r["dynamic"]["use_predictions"] if isinstance(r.get("dynamic"), dict) else True
-                              for r in s.to_dict("records")], index=s.index)
+        # use_predictions from each run's resolved scenario (a grid axis or a [set] override)
+        uses = {}
+        for path in sorted((Path(d) / "runs").glob("*.parquet")):
+            if run_file_problem(path) is None:
+                rec, _ = read_run(path)
+                uses[rec["run_id"]] = bool(rec["scenario"]["dynamic"]["use_predictions"])
+        pred = s["run_id"].map(uses).fillna(True)
         s = s.assign(policy=np.where(s["mode"] == "static", "static",
                                      np.where(pred.astype(bool), "dynamic", "dynamic_no_predictions")))
         rows.append(s)
