@@ -14,6 +14,7 @@ from ecp.errors import InputError
 from scenarios.config import (DEFAULT_PATH, Scenario, default_scenario, format_hhmm,
                               load_scenario, parse_hhmm)
 from scheduler.dynamic import DynamicConfig
+from scheduler.parked import ParkedAuxRule
 from scheduler.plan import StaticPlanConfig
 from sumo_nets.build import known_networks
 
@@ -75,7 +76,9 @@ def test_default_scenario_values():
     # the plant's buses feel the scenario's weather
     assert s.plant.fleet.ambient_temperature_c == 0.0 and s.plant.fleet.cabin.heating == "resistive"
     assert s.planning == StaticPlanConfig(safety_margin=1.15, arrival_buffer_soc=0.03, min_charge_s=300.0,
-                                          milp_time_limit_s=60.0, milp_node_limit=300, method="auto")
+                                          milp_time_limit_s=60.0, milp_node_limit=300, method="auto",
+                                          parked_power_w=17e3)
+    assert s.parked == ParkedAuxRule("operator", keep_warm_s=600.0, standby_w=300.0)
 
 
 def test_text_and_file_give_the_same_scenario(tmp_path):
@@ -94,7 +97,8 @@ def test_planning_table_is_the_static_plan_config(tmp_path):
     in_file_units = {"min_charge_s", "parked_power_w"}
     body = "".join(f"{f.name} = {getattr(StaticPlanConfig(), f.name)!r}\n".replace("'", '"')
                    for f in dataclasses.fields(StaticPlanConfig)
-                   if f.name not in in_file_units and getattr(StaticPlanConfig(), f.name) is not None)
+                   if f.name not in in_file_units and getattr(StaticPlanConfig(), f.name) is not None
+                   and not f.metadata.get("internal"))  # set by the wiring from [parked], not keys
     s = load_scenario(_write(tmp_path, MINIMAL + "[planning]\n" + body
                              + "min_charge_min = 4\nparked_power_kw = 1.5\n"))
     assert s.planning == StaticPlanConfig(min_charge_s=240.0, parked_power_w=1500.0)
@@ -126,7 +130,7 @@ BAD = {
                  r"x\.toml: \[scenario\] traffic: expected one of none, light, medium, heavy, congested, got 'jam'$"),
     "bad prediction mode": (("seed = 0", "seed = 0\nprediction_mode = \"oracle\""),
                             r"x\.toml: \[scenario\] prediction_mode: expected one of paper, traffic_aware, adaptive, "
-                            r"dwell_aux, calibrated, got 'oracle'$"),
+                            r"dwell_aux, calibrated, paper_fitted, got 'oracle'$"),
     "bad plan_on": (("buses = 2", "buses = 2\n[dynamic]\nplan_on = \"p95\""),
                     r"x\.toml: \[dynamic\] plan_on: expected one of point, p90, got 'p95'$"),
     "bad HH:MM": (("service_end = \"07:00\"", "service_end = \"7h00\""),
