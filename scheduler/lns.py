@@ -283,14 +283,14 @@ class _Search:
             keep = [t for t in trips if not lo <= self.dep[t] < hi]
             if len(keep) == len(trips):
                 continue
-            removed += [t for t in trips if lo <= self.dep[t] < hi]
             self.release(self.slots[b])
             out = self.simulate(keep) if keep else None
             if out is None:
+                # the whole block goes: _remove returns all its trips, once
                 broken.append(b)
-                removed += keep
                 self.slots[b] = []
                 continue
+            removed += [t for t in trips if lo <= self.dep[t] < hi]
             self.blocks[b] = keep
             self.starts[b], self.slots[b] = out
         return removed + self._remove(broken)

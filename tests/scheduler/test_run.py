@@ -106,7 +106,9 @@ def test_the_dispatcher_runs_on_every_prediction_mode(mode, plan_on, until, prob
     assert 0 <= s["battery_pe_start_mean_percent"] < 60
     # no served trip leaves less than the minimum turnaround after its bus arrived (from the outputs)
     gaps = layovers_s(trips)
-    assert len(gaps) >= 1 and gaps.min() >= 5 * 60 - 1e-6 and s["layover_violations"] == 0
+    assert (gaps >= 5 * 60 - 1e-6).all() and s["layover_violations"] == 0
+    if until == "07:00":  # 11 trips: some bus serves two, so the check above is not empty
+        assert len(gaps) >= 1
     if mode == "calibrated":
         # 11 trips until 07:00: the P90 exists once three trips are done, for the later ones
         with_p90 = served[served["predicted_p90_at_start_kwh"].notna()]

@@ -1,13 +1,16 @@
 """The large-day planner (scheduler.lns): feasible, never better than the exact MILP, seeded."""
 import dataclasses
 
+import numpy as np
+
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 
 from ecp.errors import InputError
 from scheduler.heuristic import solve_heuristic
 from scheduler.lns import solve_lns
 from scheduler.milp import solve_milp
+from scheduler import model as M
 from scheduler.model import BatterySpec
 from scheduler.plan import StaticPlanConfig, check_plan
 from scheduler.static_plan import plan_static
@@ -21,8 +24,28 @@ def tight_day(seed=0, points=1):
                               battery=BatterySpec(capacity_j=150 * 3.6e6), terminal_points=points, seed=seed)
 
 
+def window_duplicate_day():
+    """The day Hypothesis found on which the window destroy returned the trips of a block it
+    broke twice, so the repair put t5 into two blocks (3 buses against the MILP's 2)."""
+    def trip(tid, direction, dep, arr, origin, dest, energy_j):
+        return M.Trip(tid, "L", direction, dep, arr, origin, dest, 10000.0, energy_j)
+
+    trips = (trip("t3", 1, 0.0, 600.0, "B", "A", 396e6), trip("t2", 0, 1200.0, 1800.0, "A", "B", 244.8e6),
+             trip("t4", 0, 3600.0, 4500.0, "A", "B", 72e6), trip("t5", 0, 4200.0, 4800.0, "A", "B", 72e6),
+             trip("t0", 0, 6600.0, 7200.0, "A", "B", 72e6), trip("t1", 0, 6600.0, 7200.0, "A", "B", 72e6))
+    battery = M.BatterySpec(capacity_j=1036.8e6, soc_min=0.1, soc_max=0.95, reserve_soc=0.2, initial_soc=0.95)
+    deadheads = M.DeadheadMatrix(locations=("A", "B", "depot"),
+                                 time_s=np.array([[0., 600., 300.], [600., 0., 300.], [300., 300., 0.]]),
+                                 distance_m=np.array([[0., 1e4, 3e3], [1e4, 0., 3e3], [3e3, 3e3, 0.]]),
+                                 energy_j=np.array([[0., 28.8e6, 10.8e6], [28.8e6, 0., 10.8e6], [10.8e6, 10.8e6, 0.]]))
+    fleet = M.Fleet(n_buses=5, n_spares=0, depot="depot", battery=battery)
+    return M.Instance(timetable=M.Timetable(trips=trips), fleet=fleet, chargers=(), deadheads=deadheads,
+                      tariff=M.TouTariff(bands=((0.0, 0.2),)), min_turnaround_s=300.0)
+
+
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(tiny_instance())
+@example(window_duplicate_day())
 def test_small_days_never_beat_the_milp_optimum(inst):
     exact = solve_milp(inst, CFG)
     assert exact is not None and exact.status == "optimal"
