@@ -18,12 +18,11 @@ import dataclasses
 import sys
 from pathlib import Path
 
-import pandas as pd
 
 from ecp.errors import InputError
 from scenarios.app import prepare
 from scenarios.config import default_scenario, load_scenario
-from scheduler.fair_study import TRAFFIC, paired, run_study
+from scheduler.fair_study import TRAFFIC, print_paired_table, run_study
 
 
 def main(argv=None) -> int:
@@ -55,11 +54,7 @@ def main(argv=None) -> int:
           f"({prep.plan.method}), lower bound {prep.plan.lower_bound.value}", flush=True)
     days, fleets = run_study(range(1, args.seeds + 1), args.dt, args.max_extra, args.traffic, args.out,
                              instance_of, prep.plan, prep.wiring.dynamic)
-    table = pd.concat([paired(fleets, c) for c in ("smallest_fleet", "late_3min_at_plan_fleet",
-                                                     "net_cost_eur_at_plan_fleet")])
-    table.to_csv(args.out / "paired.csv", index=False)
-    with pd.option_context("display.width", 160, "display.max_rows", 200):
-        print(table.round(2).to_string(index=False))
+    print_paired_table(fleets, args.out)
     return 0
 
 

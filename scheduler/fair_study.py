@@ -133,12 +133,19 @@ def main(argv=None) -> int:
         print("error: --seeds: at least 2 for an interval", file=sys.stderr)
         return 2
     days, fleets = run_study(range(1, args.seeds + 1), args.dt, traffic_levels=args.traffic, out=args.out)
+    print_paired_table(fleets, args.out)
+    return 0
+
+
+def print_paired_table(fleets: pd.DataFrame, out: Path) -> pd.DataFrame:
+    """The paired differences of the study's three outcomes: written to ``out/paired.csv``
+    and printed."""
     table = pd.concat([paired(fleets, c) for c in ("smallest_fleet", "late_3min_at_plan_fleet",
                                                      "net_cost_eur_at_plan_fleet")])
-    table.to_csv(args.out / "paired.csv", index=False)
+    table.to_csv(out / "paired.csv", index=False)
     with pd.option_context("display.width", 160, "display.max_rows", 200):
         print(table.round(2).to_string(index=False))
-    return 0
+    return table
 
 
 if __name__ == "__main__":
