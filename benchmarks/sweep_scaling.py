@@ -23,6 +23,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from ecp.errors import InputError  # noqa: E402
 from scenarios.sweep import load_sweep, run_sweep  # noqa: E402
 
 
@@ -69,7 +70,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="sweep-scaling-") as tmp:
         try:
             sweep = load_sweep(sweep_file(Path(tmp), args.runs, args.until, modes))
-        except Exception as exc:  # a bad --until or --modes: one line, exit 2
+        except InputError as exc:  # a bad --until or --modes: one line, exit 2
             print(f"error: {exc}", file=sys.stderr)
             return 2
         result = {"runs": len(sweep.runs), "until": args.until, "modes": modes, "cpus": os.cpu_count(),

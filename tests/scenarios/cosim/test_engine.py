@@ -102,8 +102,8 @@ def test_sumo_bus_drives_like_published_bus_driving(run):
     """SUMO's bus (the driver the testbed chooses) against the SORT test cycles' accelerations
     and a standing-passenger comfort level (scenarios/plant/data/published_driving.csv):
     accelerating like SORT in each speed band (within 0.4 m/s2 of its band value), braking near
-    SORT's 0.8 m/s2 at the median but above it in most braking seconds (the source of the
-    `driver` ablation's error), and rarely beyond 0.15 g."""
+    SORT's 0.8 m/s2 at the median but above it in most braking seconds (what the `driver`
+    ablation switches off), and rarely beyond 0.15 g."""
     from importlib import resources
 
     import pandas as pd
@@ -111,9 +111,11 @@ def test_sumo_bus_drives_like_published_bus_driving(run):
     pub = pd.read_csv(resources.files("scenarios.plant") / "data" / "published_driving.csv").set_index("source_id")
     tr = run[0].trace  # 1 s samples of the three buses while driving
     v_kmh, a = tr["speed_mps"].to_numpy() * 3.6, tr["accel_mps2"].to_numpy()
-    for sid in ("sort_accel_20", "sort_accel_30", "sort_accel_40"):
+    # the speed bands the README's medians were measured in
+    for sid, (lo, hi) in {"sort_accel_20": (0, 20), "sort_accel_30": (20, 30), "sort_accel_40": (30, 40)}.items():
         row = pub.loc[sid]
-        band = (a > 0.1) & (v_kmh >= row["speed_to_kmh"] - 10) & (v_kmh < row["speed_to_kmh"])
+        assert row["speed_to_kmh"] == hi
+        band = (a > 0.1) & (v_kmh >= lo) & (v_kmh < hi)
         assert band.sum() > 100
         assert abs(np.median(a[band]) - row["value"]) < 0.4, sid
     braking = -a[a < -0.1]
