@@ -38,8 +38,8 @@ from scenarios.cli import HelpFormatter, Progress, apply_cli_overrides, run_cli
 from scenarios.config import Scenario, default_scenario, load_scenario, parse_hhmm
 from scenarios.cosim.engine import Engine, EngineResult
 from scenarios.cosim.executor import run_day
-from scenarios.cosim.facts import line_facts
-from scenarios.instance import build_instance
+from scenarios.cosim.facts import deadhead_legs, line_facts
+from scenarios.instance import build_instance, instance_places
 from scenarios.live_traffic import LiveTraffic, line_edges_of
 from scenarios.modes import OnlineModes, signal_prior_of
 from scenarios.outputs import preflight_output_dir, staged_output
@@ -132,7 +132,8 @@ def prepare(scenario, until: str | None = None, history_cache=None) -> Prepared:
     w = wire(scenario)
     built = build_network(w.network)
     facts = {ln.line_id: line_facts(built, ln.line_id, w.plant.fleet) for ln in w.timetable.lines}
-    instance = cut_until(build_instance(w, built, facts), until)
+    legs = deadhead_legs(built, instance_places(w, built), w.plant.fleet)
+    instance = cut_until(build_instance(w, built, facts, legs), until)
     planner, history_info = w.planner, None
     if planner.energy_source == "history":
         history, where, spent = cached_history(scenario, until, history_day, history_cache)
@@ -192,6 +193,8 @@ def write_outputs(out: Path, w: Wiring, record: dict, summaries: list[dict],
         if not eng.probe.empty:
             eng.probe.to_parquet(out / f"probe_{mode}.parquet")
         eng.trips.to_parquet(out / f"ecp_trips_{mode}.parquet")
+        if not eng.deadheads.empty:
+            eng.deadheads.to_parquet(out / f"deadheads_{mode}.parquet")
         day.soc_series.to_parquet(out / f"soc_{mode}.parquet")
         day.charging.to_parquet(out / f"charging_{mode}.parquet")
         day.decisions.to_parquet(out / f"decisions_{mode}.parquet")

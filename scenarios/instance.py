@@ -4,8 +4,10 @@ One job: join what the scenario file says (headways, fleet, chargers, tariff) wi
 network and the co-simulation know (line terminals and stops; each line's distance, running
 time and the ECP's empty-road trip energy, :class:`LineFacts`). Every line is a round trip
 from its terminal back to it, so a departure is one trip with origin = destination = terminal.
-Depot and chargers must be at a terminal: deadhead legs between different places are not
-available yet, and a scenario asking for them is rejected with a message saying so.
+The places of the day are the lines' terminals, the depot and the chargers' locations, each a
+bus stop of the network (:func:`instance_places`); where there is more than one, the deadhead
+legs between them (:func:`scenarios.cosim.facts.deadhead_legs`, driven in SUMO by the
+co-simulation) are part of the instance.
 """
 
 from __future__ import annotations
@@ -20,11 +22,11 @@ import numpy as np
 from ecp.errors import InputError
 from scenarios.config import Scenario
 from scenarios.wiring import Wiring, wire
-from scheduler.model import DeadheadMatrix, Fleet, Instance, Timetable
+from scheduler.model import DeadheadLeg, DeadheadMatrix, Fleet, Instance, Timetable
 from scheduler.timetable import LineSpec, timetable_from_headways
 from sumo_nets.build import BuiltNetwork
 
-__all__ = ["LineFacts", "build_instance"]
+__all__ = ["LineFacts", "build_instance", "instance_places"]
 
 
 @dataclass(frozen=True)
@@ -50,7 +52,35 @@ class LineFacts:
                 raise InputError(f"LineFacts.{name}: must be a finite number {'>' if low_open else '>='} 0, got {v!r}")
 
 
-def build_instance(scenario: Scenario | Wiring, built: BuiltNetwork, line_facts: Mapping[str, LineFacts]) -> Instance:
+def instance_places(scenario: Scenario | Wiring, built: BuiltNetwork) -> tuple[str, ...]:
+    """The places of the day, sorted: the scenario lines' terminals, the depot and the chargers.
+
+    The depot defaults to the terminal when the lines share one; a place must be a bus stop of
+    one of the network's lines (InputError naming the scenario key otherwise).
+    """
+    w = scenario if isinstance(scenario, Wiring) else wire(scenario)
+    src = w.source
+    by_id = {ln.line_id: ln for ln in built.lines}
+    stops = {s.stop_id for ln in built.lines for s in ln.stops}
+    terminals = sorted({by_id[lc.line_id].terminal_stop_id for lc in w.timetable.lines if lc.line_id in by_id})
+    depot = _depot(w, terminals)
+    _check_place(src, "[fleet] depot", depot, stops, terminals, built.name)
+    for i, c in enumerate(w.chargers):
+        _check_place(src, f"[chargers[{i}]] location", c.location, stops, terminals, built.name)
+    return tuple(sorted(set(terminals) | {depot} | {c.location for c in w.chargers}))
+
+
+def _depot(w: Wiring, terminals: list[str]) -> str:
+    if w.fleet.depot is not None:
+        return w.fleet.depot
+    if len(terminals) > 1:
+        raise InputError(f"{w.source}: [fleet] depot: the lines have several terminals ({', '.join(terminals)}); "
+                         f"name the depot")
+    return terminals[0]
+
+
+def build_instance(scenario: Scenario | Wiring, built: BuiltNetwork, line_facts: Mapping[str, LineFacts],
+                   deadhead_legs: Mapping[tuple[str, str], DeadheadLeg] | None = None) -> Instance:
     """The service day of ``scenario`` on ``built``.
 
     Parameters
@@ -62,6 +92,9 @@ def build_instance(scenario: Scenario | Wiring, built: BuiltNetwork, line_facts:
     line_facts : mapping line id -> LineFacts
         For every line of the scenario. A line's ``running_time_min`` in the file overrides
         the measured running time in the timetable; distance and energy always come from here.
+    deadhead_legs : mapping (from, to) -> DeadheadLeg, optional
+        Every ordered pair of different :func:`instance_places` (from
+        :func:`scenarios.cosim.facts.deadhead_legs`); needed only where there are several places.
 
     Only departures inside the service window ``[service_start, service_end)`` are kept.
 
@@ -69,7 +102,7 @@ def build_instance(scenario: Scenario | Wiring, built: BuiltNetwork, line_facts:
     ------
     InputError
         A line, depot or charger location unknown to the network, facts missing for a line,
-        or a depot/charger away from the terminal (one line naming the scenario key).
+        or a deadhead leg missing (one line naming the scenario key).
     """
     w = scenario if isinstance(scenario, Wiring) else wire(scenario)
     src = w.source
@@ -77,7 +110,6 @@ def build_instance(scenario: Scenario | Wiring, built: BuiltNetwork, line_facts:
         raise InputError(f"{src}: [scenario] network: is {w.network!r} but the built network is "
                          f"{built.name!r}")
     by_id = {ln.line_id: ln for ln in built.lines}
-    stops = {s.stop_id for ln in built.lines for s in ln.stops}
     specs, terminals = [], []
     for i, lc in enumerate(w.timetable.lines):
         if lc.line_id not in by_id:
@@ -98,28 +130,27 @@ def build_instance(scenario: Scenario | Wiring, built: BuiltNetwork, line_facts:
                          f"headway bands lies in the service window")
     timetable = Timetable(trips)
 
-    f = w.fleet
-    places = sorted(set(terminals))
-    if f.depot is None and len(places) > 1:
-        raise InputError(f"{src}: [fleet] depot: the lines have several terminals ({', '.join(places)}); "
-                         f"name the depot")
-    depot = places[0] if f.depot is None else f.depot
-    _check_place(src, "[fleet] depot", depot, stops, places, built.name)
-    for i, c in enumerate(w.chargers):
-        _check_place(src, f"[chargers[{i}]] location", c.location, stops, places, built.name)
-    fleet = Fleet(f.buses, f.spares, depot, f.battery)
-    zero = np.zeros((1, 1))
-    deadheads = DeadheadMatrix((depot,), zero, zero, zero)
+    places = instance_places(w, built)
+    fleet = Fleet(w.fleet.buses, w.fleet.spares, _depot(w, sorted(set(terminals))), w.fleet.battery)
     try:
-        return Instance(timetable, fleet, w.chargers, deadheads, w.tariff, f.min_turnaround_s)
+        deadheads = _deadheads(places, deadhead_legs)
+        return Instance(timetable, fleet, w.chargers, deadheads, w.tariff, w.fleet.min_turnaround_s)
     except InputError as exc:
         raise InputError(f"{src}: {exc}") from None
+
+
+def _deadheads(places: tuple[str, ...], legs: Mapping[tuple[str, str], DeadheadLeg] | None) -> DeadheadMatrix:
+    if len(places) == 1:
+        zero = np.zeros((1, 1))
+        return DeadheadMatrix(places, zero, zero, zero)
+    if legs is None:
+        raise InputError(f"places {', '.join(places)}: deadhead legs between them are needed "
+                         f"(scenarios.cosim.facts.deadhead_legs)")
+    return DeadheadMatrix.from_legs({(a, b): legs[(a, b)] for a in places for b in places
+                                     if a != b and (a, b) in legs}, symmetric=False)
 
 
 def _check_place(src: str, key: str, place: str, stops: set[str], terminals: list[str], network: str) -> None:
     if place not in stops:
         raise InputError(f"{src}: {key}: unknown stop {place!r} in network {network!r} "
-                         f"(terminals: {', '.join(terminals)})")
-    if place not in terminals or len(terminals) > 1:
-        raise InputError(f"{src}: {key}: {place!r} is away from the terminal ({', '.join(terminals)}) and no "
-                         f"deadhead data exists yet; put it at the terminal")
+                         f"(a bus stop of one of its lines; terminals: {', '.join(terminals)})")

@@ -51,6 +51,7 @@ from scheduler.parked import ParkedAuxRule
 from scheduler.plan import StaticPlanConfig
 from scheduler.timetable import HeadwayBand
 from sumo_nets.build import BuiltNetwork
+from sumo_nets.deadheads import deadhead_paths
 
 __all__ = ["DayWiring", "FleetWiring", "LineTimetable", "PlantWiring", "PredictionWiring",
            "StaticDispatchConfig", "SumoWiring", "TimetableConfig", "Wiring", "wire",
@@ -181,8 +182,10 @@ class Wiring:
         if built.name != self.network and Path(self.network).name != built.name:
             raise InputError(f"{self.source}: [scenario] network: is {self.network!r} but the built "
                              f"network is {built.name!r}")
-        tt = instance.timetable
-        begin = float(tt.column("departure_s").min()) - LEAD_S
+        tt, dh = instance.timetable, instance.deadheads
+        # the day starts early enough for the longest pull-out from the depot
+        pull_out_s = float(dh.time_s[dh.idx(instance.fleet.depot)].max())
+        begin = float(tt.column("departure_s").min()) - LEAD_S - pull_out_s
         end = float(tt.column("arrival_s").max()) + RUN_TAIL_S
         p, s = self.plant, self.sumo
         return EngineSetup(built, len(instance.fleet.all_ids), s.seed, s.traffic, begin, end, work_dir,
@@ -192,7 +195,7 @@ class Wiring:
                            battery=p.battery, sensors=p.sensors, passengers=p.passengers, fleet=p.fleet,
                            bus_ids=instance.fleet.all_ids, ecp_mode=self.prediction.ecp_variant,
                            probe_every_s=self.prediction.probe_every_s, plant_model=p.model,
-                           parked=p.parked)
+                           parked=p.parked, deadheads=deadhead_paths(built, dh.locations))
 
 
 def _plant_battery(scenario: Scenario) -> BatteryParams:

@@ -11,7 +11,10 @@ first, so scarce plugs go to the emptiest buses):
    the trip at ``now >= max(departure, last arrival + min_turnaround)`` (a late bus starts as soon
    as its turnaround is over: delays propagate);
 4. a trip more than ``max_delay_s`` late when its bus is ready is cancelled;
-5. subclasses veto a departure in ``_before_start`` (static: reserve check; dynamic: prediction check).
+5. subclasses veto a departure in ``_before_start`` (static: reserve check; dynamic: prediction check);
+6. pull-in: once no trip of the day is pending, a bus with nothing queued that stands away from
+   the depot returns to it (the same end of day for every policy; a no-op where the depot is
+   the terminal).
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ class BaseDispatcher:
         self.decisions: list[Decision] = []
         self.latency_s: list[float] = []
         self._plugs_used: dict[str, int] = {}
+        self._any_pending = True
 
     # -- protocol --------------------------------------------------------------------------
     def observe(self, now_s: float, observations: Sequence[BusObservation]) -> None:
@@ -66,6 +70,7 @@ class BaseDispatcher:
             if o.state == BusState.CHARGING and o.charger_id and not o.auto_charging:
                 self._plugs_used[o.charger_id] = self._plugs_used.get(o.charger_id, 0) + 1
         cmds: list[Command] = list(self._extra_commands(now_s))
+        self._any_pending = "pending" in self.status.values()
         for bus in sorted(self.obs, key=lambda b: (self.obs[b].soc, b)):
             cmds += self._drive(bus, now_s)
         for c in cmds:
@@ -174,7 +179,7 @@ class BaseDispatcher:
                 return self._start_charging(bus, o, cid, target, "charging request")
         trip = self.next_trip(bus)
         if trip is None:
-            return []
+            return self._pull_in(bus, o)
         if now > trip.departure_s + self.max_delay_s:
             self.queue[bus].pop(0)
             return [CancelTrip(trip.trip_id, f"{bus} more than {self.max_delay_s:.0f} s late")]
@@ -203,6 +208,12 @@ class BaseDispatcher:
         if now >= leave_at - self.step_s:
             return self._stop(o) + [self._move(bus, trip.origin)]
         return self._opportunity(bus, o, leave_at - now)
+
+    def _pull_in(self, bus: str, o: BusObservation) -> list[Command]:
+        depot = self.instance.fleet.depot
+        if o.location == depot or o.location is None or self._any_pending:
+            return []
+        return self._stop(o) + [Deadhead(bus, depot, "pull-in")]
 
     def _opportunity(self, bus: str, o: BusObservation, slack_s: float) -> list[Command]:
         if not self.opportunistic or slack_s < self.min_charge_s:

@@ -335,15 +335,21 @@ class FleetLedger:
         self.soc_rows += [(x.bus_id, now, x.soc, x.state.value) for x in self.buses]
 
     def finished(self) -> bool:
-        """No trip pending or under way and no bus driving."""
+        """No trip pending or under way, no bus driving, and every bus back at the depot (or
+        stranded): the dispatchers' pull-in rule (:mod:`scheduler.dispatch_base`) brings them."""
+        depot = self.instance.fleet.depot
         return all(s not in ("pending", "started") for s in self.status) and all(
-            x.state in (BusState.IDLE, BusState.CHARGING, BusState.STRANDED) for x in self.buses)
+            x.state == BusState.STRANDED or (x.state in (BusState.IDLE, BusState.CHARGING) and x.location == depot)
+            for x in self.buses)
 
     # ------------------------------------------------------------------ results
     def close(self, now: float) -> None:
+        """End the day at ``now``: charging stops, and the SOC series gets its end-of-day sample."""
         for x in self.buses:
             if x.state == BusState.CHARGING:
                 self.end_charging(x, now)
+        if not self.soc_rows or self.soc_rows[-1][1] < now:
+            self.sample_soc(now)
 
     def tables(self, mode: str, seed: int, traffic: str) -> DayResult:
         tt = self.instance.timetable

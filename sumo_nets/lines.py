@@ -37,6 +37,7 @@ __all__ = [
     "LinePolyline",
     "edge_offsets",
     "line_polyline",
+    "path_polyline",
     "line_route",
     "load_lines",
 ]
@@ -259,8 +260,27 @@ def line_polyline(built: "BuiltNetwork", line_id: str) -> LinePolyline:
     LinePolyline
     """
     line = built.line(line_id)
+    return path_polyline(built, line.edges, line.stops)
+
+
+def path_polyline(built: "BuiltNetwork", edges: tuple[str, ...], stops: tuple[BusStop, ...]) -> LinePolyline:
+    """Polyline along ``edges`` from the first of ``stops`` (the departure point) to the last.
+
+    Parameters
+    ----------
+    built : BuiltNetwork
+    edges : tuple of str
+        Edge ids in driving order (a line's round trip, or a deadhead's path).
+    stops : tuple of BusStop
+        At least two, in driving order, each ``route_index`` into ``edges``; the bus departs at
+        the first one's ``end_pos_m`` and the route ends at the last one's.
+
+    Returns
+    -------
+    LinePolyline
+    """
     net = _read_net(str(built.net_file))
-    objs, lanes = _choose_lanes(net, line.edges)
+    objs, lanes = _choose_lanes(net, tuple(edges))
     xs, ys, zs, vs, starts, scales = [], [], [], [], [], []
     n_pts = 0
     for i, lane in enumerate(lanes):
@@ -293,7 +313,7 @@ def line_polyline(built: "BuiltNetwork", line_id: str) -> LinePolyline:
     def dist(stop: BusStop) -> float:
         return float(edge_start[stop.route_index] + stop.end_pos_m * edge_scale[stop.route_index])
 
-    d0, d1 = dist(line.stops[0]), dist(line.stops[-1])
+    d0, d1 = dist(stops[0]), dist(stops[-1])
     inner = (cum > d0 + _MIN_SEGMENT_M) & (cum < d1 - _MIN_SEGMENT_M)
     ends = np.array([d0, d1])
     seg_idx = np.clip(np.searchsorted(cum, ends, side="right") - 1, 0, len(cum) - 2)
@@ -303,8 +323,8 @@ def line_polyline(built: "BuiltNetwork", line_id: str) -> LinePolyline:
     z = np.concatenate([[ez[0]], z[inner], [ez[1]]])
     v = np.concatenate([[v[seg_idx[0]]], v[inner], [v[seg_idx[1]]]])
     d = np.concatenate([[d0], cum[inner], [d1]]) - d0
-    stop_d = np.array([dist(s) for s in line.stops[1:]]) - d0
-    return LinePolyline(x, y, v, d, stop_d, tuple(s.stop_id for s in line.stops[1:]), edge_start - d0, edge_scale,
+    stop_d = np.array([dist(s) for s in stops[1:]]) - d0
+    return LinePolyline(x, y, v, d, stop_d, tuple(s.stop_id for s in stops[1:]), edge_start - d0, edge_scale,
                         z if np.any(z != 0.0) else None)
 
 

@@ -68,6 +68,13 @@ class BusStates:
     #: invalid); None unless the session reads it (``read_electricity``)
     electric_power_w: Optional[np.ndarray] = None
 
+    def subset(self, keep: np.ndarray) -> "BusStates":
+        """The states of the buses where the boolean mask ``keep`` (n,) is True."""
+        ids = tuple(v for v, k in zip(self.vehicle_ids, keep) if k)
+        pw = None if self.electric_power_w is None else self.electric_power_w[keep]
+        return BusStates(ids, self.speed_mps[keep], self.accel_mps2[keep], self.x_m[keep], self.y_m[keep],
+                         self.grade[keep], self.stopped_at_bus_stop[keep], self.odometer_m[keep], pw)
+
 
 @dataclass(frozen=True)
 class StepEvents:

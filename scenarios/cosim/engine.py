@@ -6,7 +6,8 @@ bus on a trip feeds its own :class:`ecp.OnlineECP`. Whoever drives the engine (t
 evaluation timetable, or a dispatcher through :mod:`scenarios.cosim.executor`) starts trips
 with :meth:`Engine.start_trip`, sets charger power, and calls :meth:`Engine.step`.
 
-A bus exists in SUMO only while it drives a trip; between trips it stands at the terminal
+A bus exists in SUMO only while it drives a trip or a deadhead (:meth:`Engine.start_deadhead`:
+an empty bus on the leg's bus path, no stops, no ECP); between them it stands at a place
 (laying over or charging) as a plant state only. Its dwell at stops is passenger-driven
 (:meth:`scenarios.plant.Plant.at_stop`) and applied to SUMO when the bus stops.
 """
@@ -27,6 +28,7 @@ from ecp.errors import InputError
 from scenarios.plant import FleetDistributions, Plant, SumoState, draw_fleet
 from scenarios.plant.external import ExternalTruthPlant
 from sumo_nets.build import BuiltNetwork, build_network
+from sumo_nets.deadheads import DeadheadPath, deadhead_routes_xml
 from sumo_nets.lines import line_route
 
 from .coupling import SumoSession, write_bus_vtype
@@ -47,6 +49,32 @@ class EngineResult:
     samples: dict = field(default_factory=dict)  #: trip_id -> prediction series
     #: live probe data of the lines' edges: time_s, edge_id, speed_mps (NaN: no vehicle), vehicles
     probe: pd.DataFrame = field(default_factory=pd.DataFrame)
+    #: one row per deadhead driven in SUMO (:data:`DEADHEAD_COLUMNS`)
+    deadheads: pd.DataFrame = field(default_factory=pd.DataFrame)
+
+
+#: Columns of :attr:`EngineResult.deadheads`.
+DEADHEAD_COLUMNS = ("bus_id", "vehicle_id", "from_stop", "to_stop", "departure_s", "arrival_s", "driven_time_s",
+                    "distance_m", "energy_battery_true_kwh", "arrived", "teleported")
+
+
+@dataclass
+class DeadheadRun:
+    """An empty bus driving a deadhead leg in SUMO (accumulated step by step)."""
+
+    bus: int
+    vehicle_id: str
+    path: DeadheadPath
+    departure_s: float
+    distance_m: float = 0.0
+    energy_j: float = 0.0
+    teleported: bool = False
+
+    def row(self, t: float, bus_id: str, arrived: bool) -> dict:
+        return dict(bus_id=bus_id, vehicle_id=self.vehicle_id, from_stop=self.path.src, to_stop=self.path.dest,
+                    departure_s=self.departure_s, arrival_s=t, driven_time_s=t - self.departure_s,
+                    distance_m=self.distance_m, energy_battery_true_kwh=self.energy_j / 3.6e6,
+                    arrived=arrived, teleported=self.teleported)
 
 
 class Engine:
@@ -74,8 +102,13 @@ class Engine:
                                               end_s=setup.end_s, seed=setup.seed)
         vtype = write_bus_vtype(setup.work_dir / "ebus.rou.xml", setup.plant_model,
                                 accel_decel_mps2=setup.driver_accel_decel_mps2)
-        self.sumo = SumoSession(built.net_file, [built.stops_file],
-                                [vtype, built.routes_file, self.demand.file],
+        route_files = [vtype, built.routes_file, self.demand.file]
+        self._legs = {(p.src, p.dest): p for p in setup.deadheads}
+        if self._legs:
+            dh_file = setup.work_dir / "deadheads.rou.xml"
+            dh_file.write_text(deadhead_routes_xml(setup.deadheads), encoding="utf-8")
+            route_files.insert(2, dh_file)
+        self.sumo = SumoSession(built.net_file, [built.stops_file], route_files,
                                 step_length_s=setup.step_length_s, begin_s=setup.begin_s,
                                 end_s=setup.end_s, seed=setup.seed,
                                 log_file=setup.work_dir / "sumo.log", read_electricity=self.external)
@@ -89,6 +122,11 @@ class Engine:
         OnlineECP(first, setup.ecp_params).update_xy(setup.begin_s, first.x_m[0], first.y_m[0],
                                                       0.0, 600.0, 0.0, 15000.0, True)
         self._trip: list[Optional[TripLog]] = [None] * n
+        self._deadhead: list[Optional[DeadheadRun]] = [None] * n
+        self._deadhead_rows: list[dict] = []
+        self._n_deadheads = 0
+        #: the deadheads that ended in the last step (arrived or teleported to their end)
+        self.ended_deadheads: list[dict] = []
         self._adaptive: list = [None] * n  # each bus's last adaptive ECP: it learns across trips
         self._bus_of_vehicle: dict[str, int] = {}
         self.charger_power_w = np.zeros(n)
@@ -148,6 +186,42 @@ class Engine:
         self._xy[bus] = (route.x_m[0], route.y_m[0])
         return vid
 
+    def start_deadhead(self, bus: int, src: str, dest: str) -> str:
+        """Send bus ``bus`` empty from place ``src`` to place ``dest`` now; returns its vehicle id."""
+        if self._trip[bus] is not None or self._deadhead[bus] is not None:
+            raise InputError(f"{self.bus_ids[bus]} is already driving")
+        path = self._legs.get((src, dest))
+        if path is None:
+            raise InputError(f"no deadhead leg {src!r} -> {dest!r} in this run (places: "
+                             f"{', '.join(sorted({a for a, _ in self._legs}))})")
+        self._n_deadheads += 1
+        vid = f"{self.bus_ids[bus]}.dh{self._n_deadheads}"
+        self.sumo.add_bus(vid, path.route_id, depart_pos_m=path.depart_pos_m, arrival_pos_m=path.arrival_pos_m)
+        if self.external:
+            self.sumo.set_mass(vid, self.plant.mass_kg[bus])
+        self._deadhead[bus] = DeadheadRun(bus, vid, path, self.time_s)
+        self._bus_of_vehicle[vid] = bus
+        return vid
+
+    def on_deadhead(self, bus: int) -> Optional[DeadheadRun]:
+        return self._deadhead[bus]
+
+    def abandon_deadhead(self, bus: int) -> Optional[dict]:
+        """Take a bus off its deadhead (stranded): its SUMO vehicle is removed, the leg closed."""
+        run = self._deadhead[bus]
+        if run is None:
+            return None
+        self.sumo.remove_bus(run.vehicle_id)
+        return self._close_deadhead(bus, self.time_s, arrived=False)
+
+    def _close_deadhead(self, bus: int, t: float, *, arrived: bool) -> dict:
+        run = self._deadhead[bus]
+        row = run.row(t, self.bus_ids[bus], arrived)
+        self._deadhead_rows.append(row)
+        self._bus_of_vehicle.pop(run.vehicle_id, None)
+        self._deadhead[bus] = None
+        return row
+
     def _next_adaptive(self, bus: int, route):
         prev = self._adaptive[bus]
         ecp = prev.next_trip(route) if prev is not None else AdaptiveECP(route, self.setup.ecp_params)
@@ -183,7 +257,8 @@ class Engine:
         self._xy[idx, 0] = states.x_m
         self._xy[idx, 1] = states.y_m
         for vid in ev.teleported:
-            self._trip[self._bus_of_vehicle[vid]].teleported = True
+            b = self._bus_of_vehicle[vid]
+            (self._trip[b] if self._trip[b] is not None else self._deadhead[b]).teleported = True
         for vid, stop_id in ev.stop_arrivals:
             b = self._bus_of_vehicle[vid]
             log = self._trip[b]
@@ -218,6 +293,9 @@ class Engine:
         for b, d, lon, lat, v, u, i, m, still, kneel, pedal, e_trac, e_bat in zip(
                 idx.tolist(), dist_true.tolist(), *cols):
             log = trips[b]
+            if log is None:  # an empty bus on a deadhead: no ECP; its energy is booked below
+                self._deadhead[b].distance_m = d
+                continue
             log.add(t, d, log.ecp.update(t, lon, lat, v, u, i, m, still, kneel, pedal), e_trac, e_bat)
             if log.shadow is not None:
                 log.add_shadow(log.shadow.update(t, lon, lat, v, u, i, m, still, kneel, pedal))
@@ -225,12 +303,21 @@ class Engine:
             v_mps, count = self.sumo.edge_mean_speeds(self.probe_edges)
             self._probe_rows.append((t, v_mps, count))
             self._next_probe = t + self.setup.probe_every_s
-        if self.setup.trace_every_s > 0 and t >= self._next_trace and len(idx):
-            self._record(t, idx, states, dist_true, truth)
+        for run in self._deadhead:
+            if run is not None:  # from the command on, waiting to pull out included (as the ledger books it)
+                run.energy_j += float(battery_j[run.bus])
+        on_trip = np.fromiter((trips[b] is not None for b in idx.tolist()), dtype=bool, count=len(idx))
+        if self.setup.trace_every_s > 0 and t >= self._next_trace and on_trip.any():
+            self._record(t, idx[on_trip], states.subset(on_trip), dist_true[on_trip], truth)
             self._next_trace = t + self.setup.trace_every_s
         ended = []
+        self.ended_deadheads = []
         for vid in ev.arrived:
-            ended.append(self._close(self._bus_of_vehicle[vid], t))
+            b = self._bus_of_vehicle[vid]
+            if self._deadhead[b] is not None:
+                self.ended_deadheads.append(self._close_deadhead(b, t, arrived=True))
+            else:
+                ended.append(self._close(b, t))
         return ended
 
     def _close(self, bus: int, t: float) -> dict:
@@ -277,7 +364,8 @@ class Engine:
             "speed_mps": np.concatenate([r[1] for r in self._probe_rows]) if self._probe_rows else [],
             "vehicles": np.concatenate([r[2] for r in self._probe_rows]) if self._probe_rows else []})
         return EngineResult(pd.DataFrame(self._trip_rows), trace, self.plant.stop_log(),
-                            self.teleports, self.collisions, dict(self._samples), probe)
+                            self.teleports, self.collisions, dict(self._samples), probe,
+                            pd.DataFrame(self._deadhead_rows, columns=list(DEADHEAD_COLUMNS)))
 
     @property
     def last_probe(self) -> Optional[tuple]:

@@ -13,8 +13,10 @@ energy, so the observation adds the bus's auxiliary (HVAC) draw, which its BMS m
 the trip's elapsed and predicted remaining time. The scenario's prediction mode
 (:class:`scenarios.modes.OnlineModes`) turns the bus's ECP estimate into that prediction, and
 its P90 where the mode has one; the learned modes learn from the day's completed trips.
-Deadhead legs are timed moves off the network whose energy is booked from the deadhead matrix
-(zero in the built-in scenarios, where depot and terminal coincide).
+A deadhead (pull-out from the depot, repositioning, a detour to a charger, pull-in) is driven
+in SUMO too: the empty bus on the leg's bus path, its energy the plant's truth step by step,
+its end when SUMO has it arrive (:meth:`scenarios.cosim.engine.Engine.start_deadhead`); the
+deadhead matrix's planned time and energy are what the dispatchers planned with.
 """
 from __future__ import annotations
 
@@ -82,6 +84,8 @@ class _Day:
             if state == BusState.ON_TRIP:
                 trip = self.tt.trips[x.trip]
                 self.bus_of_vehicle[self.engine.start_trip(x.index, trip.line_id, trip.trip_id)] = x.index
+            elif state == BusState.DEADHEADING:
+                self.engine.start_deadhead(x.index, x.src, x.dest)
             if state in (BusState.ON_TRIP, BusState.DEADHEADING):
                 self.started_at[x.index] = now
 
@@ -106,6 +110,10 @@ class _Day:
                 self.ledger.trip_done(x, row["arrival_s"], row["energy_battery_true_kwh"] * J_PER_KWH,
                                       predicted_at_start_j=row["predicted_at_start_kwh"] * J_PER_KWH,
                                       served=bool(row["finished"]))
+        for row in self.engine.ended_deadheads:
+            x = self.ledger.buses[self.engine.bus_ids.index(row["bus_id"])]
+            if x.state == BusState.DEADHEADING:
+                self.ledger.deadhead_done(x)
         live, probe = self.modes.live, self.engine.last_probe
         if live is not None and probe is not None and probe is not self.polled:
             self.polled = probe
@@ -138,10 +146,10 @@ class _Day:
                 fed = float(truth.aux_power_w[x.index]) * self.dt - float(truth.step_energy_j[x.index])
                 ledger.charged(x, max(fed, 0.0), now, self.dt)
             elif x.state == BusState.DEADHEADING:
-                leg = self.instance.deadheads.leg(x.src, x.dest)
-                if now - self.started_at[x.index] >= leg.time_s:
-                    ledger.drive(x, leg.energy_j)
-                    ledger.deadhead_done(x)
+                ledger.drive(x, float(truth.step_energy_j[x.index]))
+                if soc[x.index] <= self.instance.fleet.battery.soc_min:
+                    self.engine.abandon_deadhead(x.index)
+                    ledger.strand(x)
         ledger.account(self.dt)
 
     def predictions(self) -> pd.DataFrame:
@@ -175,4 +183,8 @@ def run_day(engine: Engine, instance: Instance, dispatcher: Dispatcher, *,
         if now > last_departure and day.ledger.finished():
             break
     day.ledger.close(engine.time_s)
-    return DayRun(day.ledger.tables(dispatcher.mode, seed, traffic), engine.result(), day.predictions())
+    result = engine.result()
+    dh = instance.deadheads
+    result.deadheads["planned_time_s"] = [float(dh.time_s[dh.idx(a), dh.idx(b)]) for a, b in
+                                          zip(result.deadheads["from_stop"], result.deadheads["to_stop"])]
+    return DayRun(day.ledger.tables(dispatcher.mode, seed, traffic), result, day.predictions())

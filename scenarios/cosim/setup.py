@@ -17,6 +17,7 @@ from scenarios.plant import (BatteryParams, Braking, FleetDistributions, Passeng
 from scenarios.plant.external import PLANT_MODELS
 from scheduler.parked import ParkedAuxRule
 from sumo_nets.build import BuiltNetwork
+from sumo_nets.deadheads import DeadheadPath
 
 __all__ = ["EngineSetup"]
 
@@ -78,6 +79,9 @@ class EngineSetup:
     #: what a parked bus's auxiliaries draw (``[parked]``); applied by the dispatched day
     #: (:mod:`scenarios.cosim.executor`), which knows when each bus arrived and whether it is plugged in
     parked: ParkedAuxRule = ParkedAuxRule()
+    #: the deadhead legs a dispatcher may send a bus on, driven in SUMO
+    #: (:meth:`scenarios.cosim.engine.Engine.start_deadhead`); empty where there is one place
+    deadheads: tuple[DeadheadPath, ...] = ()
 
     def __post_init__(self) -> None:
         if self.plant_model not in PLANT_MODELS:

@@ -9,7 +9,10 @@ import pytest
 
 from ecp.errors import InputError
 from scenarios.config import default_scenario, load_scenario
-from scenarios.instance import LineFacts, build_instance
+from scenarios.cosim.facts import DEADHEAD_EXTRA_S, deadhead_legs
+from scenarios.instance import LineFacts, build_instance, instance_places
+from scenarios.plant import FleetDistributions
+from sumo_nets.deadheads import deadhead_path
 
 FACTS = {"X1": LineFacts(5720.0, 820.0, 3.5e6 * 3.6), "X2": LineFacts(5273.0, 780.0, 3.2e6 * 3.6),
          "X3": LineFacts(9265.0, 1340.0, 5.7e6 * 3.6)}
@@ -91,10 +94,9 @@ def test_running_time_from_facts_without_override(built):
     (dict(line="X9"), FACTS, r"^<text>: \[lines\[0\]\] id: line 'X9' is not in network 'adlershof' \(known: X1, X2, X3\)$"),
     (dict(), {"X2": FACTS["X2"]}, r"^line_facts: no facts for line 'X1' of <text>$"),
     (dict(fleet='depot = "NOPE"'), FACTS, r"^<text>: \[fleet\] depot: unknown stop 'NOPE' in network 'adlershof'"),
-    (dict(fleet='depot = "S01"'), FACTS, r"^<text>: \[fleet\] depot: 'S01' is away from the terminal \(ADL\) and no "
-                                         r"deadhead data exists yet"),
+    (dict(fleet='depot = "S01"'), FACTS, r"^<text>: places ADL, S01: deadhead legs between them are needed"),
     (dict(chargers='[[chargers]]\nid = "c"\nlocation = "S03"\npower_kw = 150'), FACTS,
-     r"^<text>: \[chargers\[0\]\] location: 'S03' is away from the terminal"),
+     r"^<text>: places ADL, S03: deadhead legs between them are needed"),
     (dict(chargers='[[chargers]]\nid = "c"\nlocation = "ZZ"\npower_kw = 150'), FACTS,
      r"^<text>: \[chargers\[0\]\] location: unknown stop 'ZZ'"),
     (dict(), {"X1": LineFacts(5720.0, 820.0, 300 * 3.6e6)}, r"^<text>: trip X1_0_0000 planned_energy_j: exceeds"),
@@ -120,3 +122,39 @@ def test_the_service_window_selects_the_departures(built):
     assert [t.departure_s for t in cut.trips] == [6 * 3600.0, 6 * 3600.0 + 1200, 6 * 3600.0 + 1800]
     with pytest.raises(InputError, match=r"service_start/service_end: no departure"):
         build_instance(s.replace(service_start="06:51", service_end="06:55"), built, FACTS)
+
+
+def test_a_depot_and_a_charger_away_from_the_terminal_get_driven_deadhead_legs(built):
+    s = tiny(fleet='depot = "S12"', chargers='[[chargers]]\nid = "c"\nlocation = "S03"\npower_kw = 150')
+    places = instance_places(s, built)
+    assert places == ("ADL", "S03", "S12")
+    legs = deadhead_legs(built, places, FleetDistributions(ambient_temperature_c=0.0))
+    assert set(legs) == {(a, b) for a in places for b in places if a != b}
+    inst = build_instance(s, built, FACTS, legs)
+    dh = inst.deadheads
+    assert inst.fleet.depot == "S12" and dh.locations == places
+    for (a, b), leg in legs.items():
+        assert dh.leg(a, b) == leg
+        # the ECP's empty road: slower than 30 km/h on average once stopped at both ends, and a
+        # path at least as long as the straight line between the stops
+        assert leg.time_s > DEADHEAD_EXTRA_S + leg.distance_m / (50 / 3.6)
+        assert 0.3e6 < leg.energy_j / (leg.distance_m / 1000) < 15e6  # 0.1-4 kWh/km, heating included
+    # not symmetric: the one-way streets differ (S12 -> ADL is shorter than ADL -> S12)
+    assert dh.leg("S12", "ADL").distance_m < dh.leg("ADL", "S12").distance_m
+    with pytest.raises(InputError, match=r"^<text>: deadheads: missing leg 'ADL' -> 'S03'$"):
+        build_instance(s, built, FACTS, {k: v for k, v in legs.items() if k != ("ADL", "S03")})
+
+
+def test_deadhead_paths_follow_connected_bus_edges(built):
+    import sumolib
+
+    net = sumolib.net.readNet(str(built.net_file))
+    for a, b in [("ADL", "S12"), ("S12", "ADL"), ("S20", "S03")]:
+        p = deadhead_path(built, a, b)
+        assert (p.src, p.dest) == (a, b) and p.route_id == f"deadhead_{a}__{b}"
+        for e1, e2 in zip(p.edges, p.edges[1:]):
+            assert net.getEdge(e2) in net.getEdge(e1).getAllowedOutgoing("bus"), (a, b, e1, e2)
+        assert 0 <= p.depart_pos_m <= net.getEdge(p.edges[0]).getLength()
+        assert 0 <= p.arrival_pos_m <= net.getEdge(p.edges[-1]).getLength()
+    with pytest.raises(InputError, match=r"^place 'NOPE': not a bus stop of network 'adlershof'$"):
+        deadhead_path(built, "ADL", "NOPE")
