@@ -59,7 +59,7 @@ def _import(args) -> None:
     t0 = time.perf_counter()
     res = import_city(ImportRequest(Path(args.osm), Path(args.gtfs), out, date, routes, args.max_lines,
                                     args.max_routes, parse_netconvert(args.netconvert),
-                                    Path(args.cache) if args.cache else None))
+                                    Path(args.cache) if args.cache else None, args.terminals))
     print(summary_text(res.report, res.folder))
     print(f"import took {time.perf_counter() - t0:.1f} s")
 
@@ -80,6 +80,10 @@ def _add_import(sub) -> None:
     i.add_argument("--netconvert", metavar='"OPTIONS"',
                    help="extra netconvert options in one quoted string; one named like a default replaces it "
                         f"(defaults: {' '.join(DEFAULT_NETCONVERT_OPTIONS)})")
+    i.add_argument("--terminals", default="shared", choices=("shared", "any"),
+                   help="shared: the starter scenario's lines all turn at the stop most lines pass; any: the "
+                        "busiest lines wherever they turn, the depot at that stop, deadheads between terminals "
+                        "(default shared)")
     i.add_argument("--cache", default=None, help="netconvert cache root (default $EBUS_CACHE or ~/.cache/ebus-testbed)")
 
 

@@ -34,7 +34,7 @@ from sumo_nets.cache import cache_root
 from sumo_nets.gtfs import read_gtfs
 from sumo_nets.gtfs_extras import shape_points
 from sumo_nets.gtfs_extras import trip_shape_block
-from sumo_nets.import_plan import plan_lines
+from sumo_nets.import_plan import TERMINAL_CHOICES, plan_lines
 from sumo_nets.network_folder import publish_import
 from sumo_nets.osm_import import import_osm
 from sumo_nets.patterns import inside_stops, route_patterns, set_shape_lengths
@@ -70,8 +70,11 @@ class ImportRequest:
     max_routes: int = DEFAULT_MAX_ROUTES
     netconvert_options: tuple[str, ...] = ()
     cache_dir: Path | None = None
+    terminals: str = "shared"  #: the scenario's lines share one terminal, or "any"
 
     def __post_init__(self) -> None:
+        if self.terminals not in TERMINAL_CHOICES:
+            raise InputError(f"--terminals: must be one of {', '.join(TERMINAL_CHOICES)}, got {self.terminals!r}")
         if self.max_lines < 1:
             raise InputError(f"--max-lines: must be >= 1, got {self.max_lines}")
         if self.max_routes < 1:
@@ -198,7 +201,7 @@ def import_city(req: ImportRequest, log=print) -> ImportResult:
         raise InputError(f"nothing usable: no bus trip of {req.gtfs.name} on {date.isoformat()} has two "
                          f"consecutive stops placed on bus lanes inside {req.osm.name}")
 
-    plan = plan_lines(net, built, day_trips, seq, req.max_lines)
+    plan = plan_lines(net, built, day_trips, seq, req.max_lines, req.terminals)
     ctx = dict(req=req, imported=imported, net=net, feed=feed, date=date, date_how=how, stops=stops,
                patterns=pats, unclipped=unclipped, plan=plan, extras=extras, shape_pts=shape_pts,
                options=options, warnings=warnings, routes=routes, day_trips=day_trips)

@@ -2,7 +2,10 @@
 
 One job: name the ``<busStop>`` of every placed stop (one per GTFS stop and lane), build one
 round trip per route from its busiest pattern of each direction, pick the terminal most lines
-pass, and collect each scenario line's departures at that terminal from the timetable.
+pass, and collect each scenario line's departures at its terminal from the timetable. With
+``terminals="shared"`` the scenario takes only the lines through that terminal; with ``"any"``
+the busiest lines wherever they turn (a line through the shared terminal still starts there;
+the others keep their own), and the shared terminal is the depot.
 """
 
 from __future__ import annotations
@@ -17,7 +20,10 @@ from sumo_nets.lines import BusLine
 from sumo_nets.patterns import Pattern, sumo_id
 from sumo_nets.roundtrip import bus_core, close_round_trip, pick_terminal, rotate, trim_piece, with_call
 
-__all__ = ["LinePlan", "plan_lines"]
+__all__ = ["LinePlan", "TERMINAL_CHOICES", "plan_lines"]
+
+#: ``--terminals``: the scenario's lines share one terminal, or may turn at any.
+TERMINAL_CHOICES = ("shared", "any")
 
 _DWELL_S = 10.0
 
@@ -32,9 +38,11 @@ class LinePlan:
     lines : line id -> round trip (the scenario's lines restarted at ``terminal``).
     routes : one dict per route with at least one built pattern: line_id, route_id,
         route_short_name, patterns, connections_m, status ('' = built) and in_scenario.
-    terminal : the busStop the scenario's lines share ('' when no line was built).
+    terminal : the busStop most lines pass ('' when no line was built): the scenario's shared
+        terminal, and its depot.
     scenario_lines : line ids of the starter scenario, busiest first.
-    departures_s : line id -> sorted times the line's trips leave ``terminal`` (s after midnight).
+    terminal_of : scenario line id -> its terminal busStop (``terminal`` unless ``terminals="any"``).
+    departures_s : line id -> sorted times the line's trips leave its terminal (s after midnight).
     cycle_s : line id -> scheduled round-trip time: the GTFS times of its patterns plus its
         connections at :data:`CONNECTION_SPEED_MPS`, s.
     """
@@ -44,6 +52,7 @@ class LinePlan:
     routes: list[dict] = field(default_factory=list)
     terminal: str = ""
     scenario_lines: list[str] = field(default_factory=list)
+    terminal_of: dict[str, str] = field(default_factory=dict)
     departures_s: dict[str, np.ndarray] = field(default_factory=dict)
     cycle_s: dict[str, float] = field(default_factory=dict)
 
@@ -110,7 +119,7 @@ def _line_ids(routes: list[tuple[str, str]]) -> dict[str, str]:
 
 
 def plan_lines(net, pats: list[Pattern], day_trips: pd.DataFrame, seq: pd.DataFrame,
-               max_lines: int) -> LinePlan:
+               max_lines: int, terminals: str = "shared") -> LinePlan:
     """See the module docstring; ``pats`` are the built patterns (``matched`` set).
 
     Raises
@@ -163,7 +172,7 @@ def plan_lines(net, pats: list[Pattern], day_trips: pd.DataFrame, seq: pd.DataFr
     if not plan.lines:
         first = plan.routes[0]
         raise InputError(f"nothing usable: no route gave a round trip (route {first['route_id']}: {first['status']})")
-    _choose(plan, by_route, ids, trips_of, seq, max_lines)
+    _choose(plan, by_route, ids, trips_of, seq, max_lines, terminals)
     return plan
 
 
@@ -176,27 +185,33 @@ def _timed_at(arr: np.ndarray, first_row: int, k: int) -> float:
     return float("nan")
 
 
-def _choose(plan: LinePlan, by_route, ids, trips_of, seq, max_lines: int) -> None:
-    """Terminal, the scenario's lines through it (busiest first, at most ``max_lines``), departures."""
+def _choose(plan: LinePlan, by_route, ids, trips_of, seq, max_lines: int, terminals: str) -> None:
+    """Terminal, the scenario's lines (busiest first, at most ``max_lines``), their departures."""
+    if terminals not in TERMINAL_CHOICES:
+        raise InputError(f"--terminals: must be one of {', '.join(TERMINAL_CHOICES)}, got {terminals!r}")
     weight = {ids[r]: float(n) for r, n in trips_of.items()}
     plan.terminal = pick_terminal(plan.lines, weight, plan.busstops)
     term = plan.busstops[plan.terminal]
     for lid, ln in list(plan.lines.items()):  # a line driving past the terminal calls there
         if term["edge"] in ln.edges:
             plan.lines[lid] = with_call(ln, term)
-    through = sorted((lid for lid, ln in plan.lines.items() if any(s.stop_id == plan.terminal for s in ln.stops)),
-                     key=lambda lid: (-weight[lid], lid))
-    plan.scenario_lines = through[:max_lines]
+    through = {lid for lid, ln in plan.lines.items() if any(s.stop_id == plan.terminal for s in ln.stops)}
+    candidates = through if terminals == "shared" else set(plan.lines)
+    plan.scenario_lines = sorted(candidates, key=lambda lid: (-weight[lid], lid))[:max_lines]
     arr = seq["arrival_time_s"].to_numpy()
     route_of = {v: k for k, v in ids.items()}
     for lid in plan.scenario_lines:
-        plan.lines[lid] = rotate(plan.lines[lid], plan.terminal)
+        if lid in through:
+            plan.lines[lid] = rotate(plan.lines[lid], plan.terminal)
+        t_id = plan.lines[lid].terminal_stop_id
+        plan.terminal_of[lid] = t_id
         times = []
         for p in by_route[route_of[lid]]:
-            if plan.terminal in p.busstop_ids:
-                k = p.busstop_ids.index(plan.terminal)
-            elif term["edge"] in p.matched.edges:  # drives past: the time at the stop before
-                j = p.matched.edges.index(term["edge"])
+            t_edge = plan.busstops[t_id]["edge"]
+            if t_id in p.busstop_ids:
+                k = p.busstop_ids.index(t_id)
+            elif t_edge in p.matched.edges:  # drives past: the time at the stop before
+                j = p.matched.edges.index(t_edge)
                 k = max([i for i, b in enumerate(p.busstop_ids)
                          if plan.busstops[b]["edge"] in p.matched.edges[:j + 1]] or [0])
             else:
@@ -210,6 +225,6 @@ def _choose(plan: LinePlan, by_route, ids, trips_of, seq, max_lines: int) -> Non
             row["in_scenario"] = True
         elif not row["status"]:
             row["status"] = ("not in the starter scenario: " +
-                             (f"does not pass the shared terminal {plan.terminal} (the co-simulation needs one "
-                              f"terminal for all lines)" if lid not in through else
+                             (f"does not pass the shared terminal {plan.terminal} (--terminals any takes "
+                              f"lines with terminals of their own)" if lid not in candidates else
                               f"only the {max_lines} busiest lines are taken (--max-lines)"))

@@ -155,9 +155,11 @@ def summary_text(rep: dict, folder) -> str:
     lines += [f"service day {rep['service_date']} ({rep['service_date_weekday']}; {rep['service_date_how']})",
               f"{c['stops_placed']}/{c['stops_inside']} stops inside the extract placed; {c['patterns_built']} patterns "
               f"built of {c['patterns_built'] + c['patterns_not_built']}; {c['round_trip_lines']} round-trip lines",
-              f"starter scenario: {c['scenario_lines']} lines through {rep['terminal']['busstop_id']} "
-              f"({rep['terminal']['name']}); first departure {sc['first_departure']}; fleet {sc['buses']} + "
-              f"{sc['spares']}",
+              (f"starter scenario: {c['scenario_lines']} lines through {rep['terminal']['busstop_id']} "
+               f"({rep['terminal']['name']})" if len(sc["terminals"]) == 1 else
+               f"starter scenario: {c['scenario_lines']} lines turning at {', '.join(sc['terminals'])}; depot "
+               f"{sc['depot']} ({rep['terminal']['name']})") +
+              f"; first departure {sc['first_departure']}; fleet {sc['buses']} + {sc['spares']}",
               f"signals: {rep['signals']['adjusted']}"]
     for r in rep["routes"]:
         if not r["in_scenario"]:

@@ -74,13 +74,18 @@ def starter_scenario(ctx: dict) -> tuple[str, dict]:
     route_ids = {r["route_id"] for r in plan.routes if r["line_id"] in {lid for lid, _, _ in lines}}
     n_blocks = _blocks(ctx, route_ids)
     term = plan.busstops[plan.terminal]
+    terminals = sorted({plan.terminal_of.get(lid, plan.terminal) for lid, _, _ in lines})
+    several = terminals != [plan.terminal]
     name = ctx["req"].osm.name.split(".")[0]
     out = [
         f"# Starter scenario made by `python -m sumo_nets import` from {ctx['req'].osm.name} and "
         f"{ctx['req'].gtfs.name}.",
         f"# Service day {date.isoformat()} ({date.strftime('%A')}, {ctx['date_how']}).",
-        f"# Lines: the {len(lines)} busiest round trips through the shared terminal {plan.terminal} "
-        f"({term['name']}); see import_report.md for the others and why they are left out.",
+        (f"# Lines: the {len(lines)} busiest round trips through the shared terminal {plan.terminal} "
+         f"({term['name']}); see import_report.md for the others and why they are left out."
+         if not several else
+         f"# Lines: the {len(lines)} busiest round trips, turning at {len(terminals)} terminals; the depot and "
+         f"the charger are at {plan.terminal} ({term['name']}), the stop most lines pass; deadheads join them."),
         "# Headways: GTFS departures at the terminal per clock hour; running_time_min: GTFS scheduled",
         "# time plus the stop-less connections at 18 km/h. Battery, charger, tariff and temperature are",
         "# the project's defaults: set your city's.",
@@ -91,20 +96,24 @@ def starter_scenario(ctx: dict) -> tuple[str, dict]:
     ]
     for lid, run_min, bands in lines:
         ln = plan.lines[lid]
-        out += ["[[lines]]", f'id = "{lid}"   # {ln.description}', f"running_time_min = {run_min}", "headways = ["]
+        at = f", from {plan.terminal_of[lid]}" if several else ""
+        out += ["[[lines]]", f'id = "{lid}"   # {ln.description}{at}', f"running_time_min = {run_min}", "headways = ["]
         out += [f'    {{ from = "{format_hhmm(a)}", to = "{format_hhmm(b)}", minutes = {m:g} }},' for a, b, m in bands]
         out += ["]", ""]
     blocks = f"; the feed's blocks on these routes that day: {n_blocks}" if n_blocks else ""
     out += ["[fleet]", f"# per line ceil((running time + {_TURNAROUND_MIN} min) / shortest headway), summed{blocks}",
-            f"buses = {buses}", f"spares = {spares}", "battery_kwh = 288.0", "soc_min = 0.10", "soc_max = 0.95",
+            f"buses = {buses}", f"spares = {spares}"]
+    if several:
+        out += [f'depot = "{plan.terminal}"   # {term["name"]}: pull-out, pull-in and charging deadheads from here']
+    out += ["battery_kwh = 288.0", "soc_min = 0.10", "soc_max = 0.95",
             "reserve_soc = 0.20", "initial_soc = 0.90", f"min_turnaround_min = {_TURNAROUND_MIN}", "",
-            "[[chargers]]", 'id = "T-1"', f'location = "{plan.terminal}"   # the shared terminal',
+            "[[chargers]]", 'id = "T-1"', f'location = "{plan.terminal}"   # ' + ("the depot" if several else "the shared terminal"),
             "power_kw = 150.0", f"points = {min(4, len(lines))}", "",
             "[planning]", "safety_margin = 1.15", 'method = "auto"', "milp_time_limit_s = 30.0", "",
             "[outputs]", "trace_every_s = 1.0", "plots = true", ""]
     info = {"first_departure": format_hhmm(first), "until_one_hour_after": format_hhmm(first + 3600.0),
             "service_start": format_hhmm(start), "service_end": format_hhmm(end), "buses": buses, "spares": spares,
-            "gtfs_blocks": n_blocks, "lines": {lid: {"running_time_min": r, "bands": len(b),
+            "gtfs_blocks": n_blocks, "depot": plan.terminal, "terminals": terminals, "lines": {lid: {"running_time_min": r, "bands": len(b),
                                                      "departures": int(len(plan.departures_s[lid]))}
                                                for lid, r, b in lines}}
     return "\n".join(out), info

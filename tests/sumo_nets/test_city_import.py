@@ -17,6 +17,7 @@ import pandas as pd
 import pytest
 
 from sumo_nets.__main__ import main
+from sumo_nets.build import build_network
 
 pytestmark = pytest.mark.sumo
 
@@ -27,21 +28,21 @@ def _node_id(r: int, c: int) -> int:
     return 1 + r * 10 + c
 
 
-def write_grid_osm(path: Path) -> None:
-    """4 columns x 3 rows of nodes; rows are secondary roads, columns residential, all two-way."""
+def write_grid_osm(path: Path, n_rows: int = 3) -> None:
+    """4 columns x ``n_rows`` rows of nodes; rows are secondary roads, columns residential, all two-way."""
     rows = ['<?xml version="1.0" encoding="UTF-8"?>', '<osm version="0.6" generator="test">']
-    for r in range(3):
+    for r in range(n_rows):
         for c in range(4):
             rows.append(f'  <node id="{_node_id(r, c)}" lat="{LAT0 + r * DLAT:.6f}" lon="{LON0 + c * DLON:.6f}" '
                         f'version="1"/>')
     wid = 100
-    for r in range(3):
+    for r in range(n_rows):
         refs = "".join(f'<nd ref="{_node_id(r, c)}"/>' for c in range(4))
         rows.append(f'  <way id="{wid}" version="1">{refs}<tag k="highway" v="secondary"/>'
                     f'<tag k="name" v="Row {r}"/></way>')
         wid += 1
     for c in range(4):
-        refs = "".join(f'<nd ref="{_node_id(r, c)}"/>' for r in range(3))
+        refs = "".join(f'<nd ref="{_node_id(r, c)}"/>' for r in range(n_rows))
         rows.append(f'  <way id="{wid}" version="1">{refs}<tag k="highway" v="residential"/>'
                     f'<tag k="name" v="Column {c}"/></way>')
         wid += 1
@@ -53,9 +54,29 @@ def _csv(header: str, rows: list[str]) -> str:
     return "\n".join([header, *rows]) + "\n"
 
 
-def write_feed(path: Path, *, far_away: bool = False, detour: bool = False) -> None:
+def _second_route(files: dict) -> None:
+    """Route 2 along row 4 (of a 5-row grid), every 15 min: a line of its own street, turning
+    at its own stops, two blocks away from route 1's."""
+    lat = LAT0 + 4 * DLAT
+    stops = [("N1", 0.5, -1), ("N2", 1.5, -1), ("N3", 2.5, -1), ("S3", 2.4, 1), ("S2", 1.4, 1), ("S1", 0.4, 1)]
+    add = {
+        "stops.txt": [f"{s},Stop {s},{lat + side * 0.00004:.6f},{LON0 + c * DLON:.6f}" for s, c, side in stops],
+        "routes.txt": ["R2,2,3"],
+        "trips.txt": ["R2,WD,t2,0,sh2,b2", "R2,WD,t3,1,sh3,b2"],
+        "frequencies.txt": ["t2,07:00:00,09:00:00,900", "t3,07:07:00,09:07:00,900"],
+        "stop_times.txt": ["t2,07:00:00,07:00:00,N1,1", "t2,07:01:00,07:01:20,N2,2", "t2,07:02:30,07:02:30,N3,3",
+                           "t3,07:07:00,07:07:00,S3,1", "t3,07:08:00,07:08:20,S2,2", "t3,07:09:30,07:09:30,S1,3"],
+        "shapes.txt": [f"sh2,{lat - 0.00002:.6f},{LON0 + 0.4 * DLON:.6f},1", f"sh2,{lat - 0.00002:.6f},{LON0 + 2.6 * DLON:.6f},2",
+                       f"sh3,{lat + 0.00002:.6f},{LON0 + 2.5 * DLON:.6f},1", f"sh3,{lat + 0.00002:.6f},{LON0 + 0.3 * DLON:.6f},2"],
+    }
+    for name, rows in add.items():
+        files[name] = files[name] + "\n".join(rows) + "\n"
+
+
+def write_feed(path: Path, *, far_away: bool = False, detour: bool = False, second: bool = False) -> None:
     """One bus route along row 1; ``far_away`` moves every stop 50 km north (nothing usable);
-    ``detour``: direction 0 skips E2 and its shape leaves row 1 for row 2 between columns 1 and 2."""
+    ``detour``: direction 0 skips E2 and its shape leaves row 1 for row 2 between columns 1 and 2;
+    ``second`` adds route 2 along row 4 (:func:`_second_route`)."""
     shift = 0.45 if far_away else 0.0
     lat = LAT0 + DLAT + shift
     east = [("E1", LON0 + 0.5 * DLON, lat - 0.00004), ("E2", LON0 + 1.5 * DLON, lat - 0.00004),
@@ -87,6 +108,8 @@ def write_feed(path: Path, *, far_away: bool = False, detour: bool = False) -> N
                f"sh0,{lat - 0.00002:.6f},{LON0 + 2 * DLON:.6f},5", f"sh0,{lat - 0.00002:.6f},{LON0 + 2.6 * DLON:.6f},6")),
             f"sh1,{lat + 0.00002:.6f},{LON0 + 2.5 * DLON:.6f},1", f"sh1,{lat + 0.00002:.6f},{LON0 + 0.3 * DLON:.6f},2"]),
     }
+    if second:
+        _second_route(files)
     with zipfile.ZipFile(path, "w") as z:
         for name, text in files.items():
             z.writestr(name, text)
@@ -151,6 +174,42 @@ def test_starter_scenario_runs_and_serves_trips(city):
     assert proc.returncode == 0, proc.stderr[-2000:]
     (summary,) = json.loads((run / "summary.json").read_text())
     assert summary["trips_planned"] == 2 and summary["trips_served"] == 2  # 07:00 and 07:20
+
+
+def test_two_terminals_a_depot_and_deadheads_from_a_feed(tmp_path):
+    """--terminals any: two lines on two streets, each turning at its own stop; the depot at the
+    first line's terminal; pull-out, repositioning and pull-in driven in SUMO."""
+
+    from scenarios.config import load_scenario
+
+    osm, feed, out = tmp_path / "grid.osm", tmp_path / "feed.zip", tmp_path / "two"
+    write_grid_osm(osm, n_rows=5)
+    write_feed(feed, second=True)
+    args = ["import", "--osm", str(osm), "--gtfs", str(feed), "--out", str(out), "--cache", str(tmp_path / "cache")]
+    assert main(args + ["--max-lines", "2"]) == 0
+    assert [ln.line_id for ln in load_scenario(out / "scenario.toml").lines] == ["1"]  # shared: one line
+    assert main(args + ["--max-lines", "2", "--terminals", "any"]) == 0
+    scen = load_scenario(out / "scenario.toml")
+    assert sorted(ln.line_id for ln in scen.lines) == ["1", "2"]
+    built = build_network(str(out))
+    terminals = {ln.line_id: ln.terminal_stop_id for ln in built.lines}
+    assert terminals["1"] != terminals["2"] and scen.fleet.depot in terminals.values()
+    rep = json.loads((out / "import_report.json").read_text())["scenario"]
+    assert sorted(rep["terminals"]) == sorted(terminals.values()) and rep["depot"] == scen.fleet.depot
+    run = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "scheduler.run", "--scenario", str(out / "scenario.toml"),
+                           "--until", "07:35", "--out", str(run)],
+                          capture_output=True, text=True, cwd=Path(__file__).resolve().parents[2])
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    for summary in json.loads((run / "summary.json").read_text()):
+        assert summary["trips_served"] == summary["trips_planned"] >= 4, summary
+        dh = pd.read_parquet(run / f"deadheads_{summary['mode']}.parquet")
+        other = next(t for t in terminals.values() if t != scen.fleet.depot)
+        # buses for the other line's trips pull out from the depot and come back
+        assert ((dh.from_stop == scen.fleet.depot) & (dh.to_stop == other)).any()
+        assert ((dh.from_stop == other) & (dh.to_stop == scen.fleet.depot)).any()
+        assert dh.arrived.all() and (dh.energy_battery_true_kwh > 0).all()
+        assert summary["deadhead_km"] > 0
 
 
 def test_pattern_off_its_shape_follows_the_shape(tmp_path):
