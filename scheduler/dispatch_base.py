@@ -13,8 +13,8 @@ first, so scarce plugs go to the emptiest buses):
 4. a trip more than ``max_delay_s`` late when its bus is ready is cancelled;
 5. subclasses veto a departure in ``_before_start`` (static: reserve check; dynamic: prediction check);
 6. pull-in: once no trip of the day is pending, a bus with nothing queued that stands away from
-   the depot returns to it (the same end of day for every policy; a no-op where the depot is
-   the terminal).
+   the depot returns to it, before any charging request (the same end of day for every policy;
+   a no-op where the depot is the terminal).
 """
 
 from __future__ import annotations
@@ -167,6 +167,14 @@ class BaseDispatcher:
             return []
         loc = o.location
         smax = self.instance.fleet.battery.soc_max
+        depot = self.instance.fleet.depot
+        if not self._any_pending and self.next_trip(bus) is None:
+            # service is over: back to the depot, and no more charging away from it
+            req = self.charge_request.get(bus)
+            if req is not None and self.instance.charger(req[0]).location != depot:
+                del self.charge_request[bus]
+            if loc != depot:
+                return self._pull_in(bus, o)
         req = self.charge_request.get(bus)
         if req is not None:
             cid, target = req

@@ -1,4 +1,5 @@
 """The same rules for every dispatcher, enforced by the ledger; decisions and end state recorded."""
+import dataclasses
 import math
 
 import numpy as np
@@ -111,3 +112,24 @@ def test_decisions_and_end_state_of_a_replayed_day():
         assert math.isclose(s["net_charging_cost_eur"],
                             s["charging_cost_eur"] - s["stored_energy_change_kwh"] * v, abs_tol=1e-6)
         assert math.isclose(s["end_stored_energy_kwh"], res.per_bus["end_soc"].sum() * 150, rel_tol=1e-9)
+
+
+@pytest.mark.parametrize("mode", ["static", "dynamic"])
+def test_after_service_every_bus_pulls_in_once_and_charges_only_at_the_depot(mode):
+    # the depot has no charger; the terminals do: a policy that charged idle buses at the
+    # nearest charger after service sent them back and forth until they stranded (found in SUMO)
+    inst = synthetic_instance(n_lines=1, start_s=6 * 3600.0, end_s=8 * 3600.0, n_buses=6, n_spares=1, seed=2)
+    inst = dataclasses.replace(inst, chargers=tuple(c for c in inst.chargers if c.location != "depot"))
+    plan = plan_static(inst, StaticPlanConfig(method="heuristic"))
+    day = replay(inst, dispatchers(inst, plan)[mode], seed=1)
+    assert day.summary["stranded_buses"] == 0
+    last_dep = float(day.per_trip.actual_departure_s.max())
+    after = day.decisions[(day.decisions.time_s > last_dep) & day.decisions.accepted]
+    moves = after[after.command.isin(["Deadhead", "CallSpare"])]
+    assert (moves.groupby("bus_id").size() <= 1).all(), moves
+    assert not after.command.eq("StartCharging").any(), after
+    used = set(day.per_trip.bus_id.dropna())
+    # every bus that served a trip ended the day standing at the depot
+    end = day.soc_series[day.soc_series.time_s == day.soc_series.time_s.max()]
+    assert set(end[end.bus_id.isin(used)].state) <= {"idle"}
+    assert len(moves) >= 4 and (moves.reason == "pull-in").all()
