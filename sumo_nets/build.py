@@ -478,9 +478,8 @@ def build_network(name: str, cache_dir: str | os.PathLike | None = None) -> Buil
     if name in DATA_NETWORKS:
         # a cache hit must not need netconvert: the module keys the entry on its raw data
         mod = _data_module(name)
-        digest = mod.inputs_digest(content_hash, [Path(__file__).read_bytes(), (_PKG_DIR / "lines.py").read_bytes(),
-                                                  (_PKG_DIR / "paths.py").read_bytes(),
-                                                  _CODE_VERSION.encode()])
+        digest = mod.inputs_digest([Path(__file__).read_bytes(), (_PKG_DIR / "lines.py").read_bytes(),
+                                    (_PKG_DIR / "paths.py").read_bytes(), _CODE_VERSION.encode()])
         directory = entry_dir(name, digest, cache_dir)
         if (directory / "manifest.json").is_file():
             return _from_dir(name, directory, from_cache=True)

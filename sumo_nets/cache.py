@@ -13,7 +13,9 @@ import shutil
 from pathlib import Path
 from typing import Iterable
 
-__all__ = ["cache_root", "content_hash", "entry_dir", "publish_entry"]
+__all__ = ["cache_root", "content_hash", "entry_dir", "inputs_digest", "module_sources", "publish_entry"]
+
+_PKG_DIR = Path(__file__).resolve().parent
 
 
 def cache_root(cache_dir: str | os.PathLike | None = None) -> Path:
@@ -45,6 +47,17 @@ def content_hash(parts: Iterable[bytes]) -> str:
         h.update(len(part).to_bytes(8, "little"))
         h.update(part)
     return h.hexdigest()
+
+
+def module_sources(modules: Iterable[str]) -> list[bytes]:
+    """Source bytes of ``sumo_nets`` modules by name (``"matching"``), for cache keys."""
+    return [(_PKG_DIR / f"{m}.py").read_bytes() for m in modules]
+
+
+def inputs_digest(name: str, modules: Iterable[str], code: Iterable[bytes], files: Iterable[Path]) -> str:
+    """Cache key of a network built from data files: its name, the source of ``modules``,
+    further ``code`` bytes and the bytes of ``files`` (a change in any gives a new key)."""
+    return content_hash([name.encode(), *module_sources(modules), *code, *(Path(f).read_bytes() for f in files)])
 
 
 def entry_dir(name: str, digest: str, cache_dir: str | os.PathLike | None = None) -> Path:

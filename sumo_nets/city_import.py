@@ -9,7 +9,7 @@ Steps (each general step lives in a module of its own):
    no OSM route relations or stop nodes are needed.
 2. read the feed (:mod:`sumo_nets.gtfs`, frequencies expanded; shapes and blocks from
    :mod:`sumo_nets.gtfs_extras`), take its bus routes (``--routes``: route_id or short name)
-   and the service day (``--date``, else the busiest weekday, :func:`sumo_nets.helsinki.busiest_weekday`).
+   and the service day (``--date``, else the busiest weekday, :func:`sumo_nets.service.busiest_weekday`).
 3. clip and route the trip patterns (:mod:`sumo_nets.patterns`): stops from ``stops.txt`` on
    bus lanes, the longest inside run of every trip, one SUMO route per pattern.
 4. one round-trip line per route (:mod:`sumo_nets.roundtrip`) and the terminal most lines pass;

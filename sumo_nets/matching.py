@@ -6,7 +6,8 @@ within 25, 50 or 100 m (the first radius with any); a Viterbi over the candidate
 consecutive stops, with bounded Dijkstra bus paths between them and a penalty for the
 stop-to-lane offset, picks the cheapest consistent chain. A stop with no candidate or no bus
 path from the previous one is left out and reported with its reason.
-Used by :mod:`sumo_nets.monaco` (OSM route relations) and :mod:`sumo_nets.patterns` (GTFS).
+Used by :mod:`sumo_nets.pt_relations` (OSM route relations), :mod:`sumo_nets.patterns` and
+:mod:`sumo_nets.gtfs_vehicles` (GTFS).
 """
 
 from __future__ import annotations

@@ -1,11 +1,11 @@
 """GTFS trip patterns clipped to an extract and routed on its SUMO net.
 
 One job: from the bus trips of one service day, the patterns a net can carry. A trip's stops
-inside the net that have a bus lane near them (:func:`sumo_nets.monaco._candidates`) form runs;
+inside the net that have a bus lane near them (:func:`sumo_nets.matching._candidates`) form runs;
 the longest run of every trip (at least two stops) is its clipped pattern (so a trip leaving
 and re-entering the extract keeps its longest inside part). Trips of one route and direction
 with the same clipped stops share one :class:`Pattern`, which is routed once through its stops
-with the Viterbi matching of :func:`sumo_nets.monaco.match_relation`; a stop that cannot be
+with the Viterbi matching of :func:`sumo_nets.matching.match_relation`; a stop that cannot be
 routed is dropped and the longest routable stretch kept. Every stop left out is recorded with
 its reason, and the GTFS shape (where the feed has one) gives the length the built route is
 compared with.
@@ -54,7 +54,7 @@ class Pattern:
     trip_ids : the day's trips of this pattern.
     full_stop_ids : the whole GTFS stop sequence of the first of them.
     shape_id : the most common GTFS shape of the trips ('' if none).
-    matched : the routed line (``sumo_nets.monaco.MatchedLine``) or None.
+    matched : the routed line (``sumo_nets.matching.MatchedLine``) or None.
     dropped : stops of ``full_stop_ids`` left out: dicts stop_id, stop_name, reason.
     busstop_ids : ``<busStop>`` id of every stop served.
     shape_length_m : GTFS shape length between the first and last served stop (NaN: no shape).

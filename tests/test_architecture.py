@@ -18,13 +18,10 @@ ALLOWED = {
     ("sumo_nets/import_cli.py", "sumo_nets.osm_import"): "the CLI loads one importer per command",
     ("sumo_nets/import_cli.py", "sumo_nets.monaco"): "the CLI loads one importer per command",
     ("sumo_nets/import_cli.py", "sumo_nets.gtfs"): "the CLI loads one importer per command",
-    ("sumo_nets/monaco.py", "sumo_nets.build"): "sumo_nets.build imports monaco (a cycle)",
     ("sumo_nets/build.py", "sumo_nets.city_import"): "city_import imports build (a cycle)",
     ("scenarios/cosim/traffic.py", "scenarios.cosim.capacity"): "capacity imports traffic (a cycle)",
     ("sumo_nets/network_folder.py", "sumo_nets.build"): "sumo_nets.build imports network_folder (a cycle)",
     ("scenarios/planning_history.py", "scenarios.app"): "app imports planning_history (a cycle)",
-    ("sumo_nets/monaco.py", "sumo_nets.cache"): "owner: importer branch",
-    ("sumo_nets/helsinki.py", "sumo_nets.cache"): "owner: importer branch",
 }
 
 

@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 from ecp.errors import InputError
 from sumo_nets.gtfs import parse_gtfs_time_s, read_gtfs
-from sumo_nets.monaco import shared_data_dir
+from sumo_nets.shared_data import shared_data_dir
 
 REPO = Path(__file__).resolve().parents[2]
 

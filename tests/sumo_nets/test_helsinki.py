@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from ecp.errors import InputError
 from sumo_nets import helsinki
+from sumo_nets.service import is_bus_route_type, longest_runs
 from sumo_nets.osm_import import sumo_home, sumo_tool_env
 
 WINDOW_S = (7 * 3600.0, 7 * 3600.0 + 900.0)  # 07:00-07:15
@@ -48,13 +49,13 @@ def test_longest_runs_matches_brute_force(rows):
     rows = sorted(rows, key=lambda r: r[0])  # grouped by trip, as the function requires
     trip = [r[0] for r in rows]
     ok = [r[1] for r in rows]
-    got = helsinki.longest_runs(pd.DataFrame({"trip_id": trip}), np.array(ok, dtype=bool))
+    got = longest_runs(pd.DataFrame({"trip_id": trip}), np.array(ok, dtype=bool))
     want = _brute_longest(trip, ok)
     assert {r.trip_id: (int(r.first_row), int(r.n_stops)) for r in got.itertuples()} == want
 
 
 def test_bus_route_types():
-    got = helsinki.is_bus_route_type(pd.Series(["3", "700", "701", "799", "0", "109", "800", "x"]))
+    got = is_bus_route_type(pd.Series(["3", "700", "701", "799", "0", "109", "800", "x"]))
     assert got.tolist() == [True, True, True, True, False, False, False, False]
 
 

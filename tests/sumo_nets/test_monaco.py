@@ -8,14 +8,10 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from sumo_nets.monaco import (
-    OsmStop,
-    PtRelation,
-    build_monaco,
-    match_relation,
-    parse_pt_relations,
-    shared_data_dir,
-)
+from sumo_nets.matching import OsmStop, PtRelation, match_relation
+from sumo_nets.monaco import INVENTED_OPERATORS, build_monaco
+from sumo_nets.pt_relations import parse_pt_relations
+from sumo_nets.shared_data import shared_data_dir
 from sumo_nets.osm_import import sumo_home, sumo_tool_env
 
 pytestmark = pytest.mark.shared_data
@@ -44,7 +40,7 @@ def net(monaco):
 
 
 def test_relations_parsed_with_invented_flag(most_dir):
-    rels = parse_pt_relations(most_dir / "pt.osm")
+    rels = parse_pt_relations(most_dir / "pt.osm", invented_operators=INVENTED_OPERATORS)
     refs = {r.ref.split(":")[0] for r in rels}
     assert REAL_LINES <= refs
     assert {"M1", "M2", "M3", "M4", "M5"} <= refs
@@ -92,7 +88,7 @@ def test_busstops_and_lines_consistent(monaco, net):
 
 
 def test_unreachable_stop_is_reported_not_dropped(most_dir, net):
-    rel = next(r for r in parse_pt_relations(most_dir / "pt.osm") if r.ref == "1:SaintRoman")
+    rel = next(r for r in parse_pt_relations(most_dir / "pt.osm", invented_operators=INVENTED_OPERATORS) if r.ref == "1:SaintRoman")
     sea = OsmStop(node_id=-1, lon_deg=7.43, lat_deg=43.70, name="in the sea")
     broken = PtRelation(rel.relation_id, rel.ref, rel.name, rel.operator, rel.invented,
                         rel.stops[:5] + (sea,) + rel.stops[5:], missing_nodes=(999,))

@@ -17,6 +17,7 @@ from sumo_nets import monaco
 from sumo_nets.build import _bus_path, build_network, known_networks
 from sumo_nets.lines import line_polyline, line_route
 from sumo_nets.osm_import import sumo_home, sumo_tool_env
+from sumo_nets.relation_lines import round_trip
 
 REPO = Path(__file__).resolve().parents[2]
 FILES = ("net.net.xml", "stops.add.xml", "lines.rou.xml", "lines.json")
@@ -96,7 +97,7 @@ def test_which_directions_meet(net, matched):
     assert ends == {"1": (True, False), "2": (False, False), "3": (False, False),
                     "4": (True, True), "5": (True, True), "6": (True, True)}
     for rt in monaco.ROUND_TRIPS:
-        _, _, conns = monaco.round_trip(net, rt, matched)
+        _, _, conns = round_trip(net, rt, matched, monaco.MAX_CONNECTION_M, "Monaco")
         assert all(0.0 <= c <= monaco.MAX_CONNECTION_M for c in conns)
         assert (np.asarray(conns) == 0.0).tolist() == [ends[rt.line_id][0], ends[rt.line_id][1]][
             ::(1 if rt.terminal == "outbound_first" else -1)], rt.line_id

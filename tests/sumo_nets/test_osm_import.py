@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from ecp.errors import InputError
-from sumo_nets.monaco import shared_data_dir
+from sumo_nets.shared_data import shared_data_dir
 from sumo_nets.osm_import import ImportedNetwork, import_osm, sumo_home, sumo_tool_env
 
 REPO = Path(__file__).resolve().parents[2]
