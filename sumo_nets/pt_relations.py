@@ -43,7 +43,7 @@ from sumo_nets.osm_import import ImportedNetwork
 
 __all__ = ["MatchedNetwork", "match_pt_relations", "parse_pt_relations", "write_matched_lines"]
 
-#: Bump when the matched-lines output changes (part of the file names' key).
+#: Bump when the matched-lines output changes (part of the file names' key, with the matching code).
 _MATCH_VERSION = b"match-v2"
 
 
@@ -204,9 +204,12 @@ def _report(lines: list[MatchedLine]) -> pd.DataFrame:
     )
 
 
-def _key(pt_osm: Path) -> str:
-    """The matched files' key: the relations' bytes and :data:`_MATCH_VERSION`."""
-    return hashlib.sha256(pt_osm.read_bytes() + _MATCH_VERSION).hexdigest()[:16]
+def _key(pt_osm: Path, invented_operators: Collection[str]) -> str:
+    """The matched files' key: the relations' bytes, the invented operators and the matching code."""
+    here = Path(__file__).parent
+    parts = [pt_osm.read_bytes(), _MATCH_VERSION, "|".join(sorted(invented_operators)).encode(),
+             Path(__file__).read_bytes(), (here / "matching.py").read_bytes()]
+    return hashlib.sha256(b"".join(hashlib.sha256(p).digest() for p in parts)).hexdigest()[:16]
 
 
 def match_pt_relations(network: ImportedNetwork, pt_osm: os.PathLike | str, name: str,
@@ -215,11 +218,11 @@ def match_pt_relations(network: ImportedNetwork, pt_osm: os.PathLike | str, name
 
     The files ``<name>.busstops.<key>.add.xml``, ``<name>.lines.<key>.json`` and
     ``<name>.lines.<key>.csv`` (the report) go to the net's folder, each published by a
-    rename; ``<key>`` hashes ``pt_osm`` and :data:`_MATCH_VERSION`.
+    rename; ``<key>`` hashes ``pt_osm``, ``invented_operators`` and the matching code.
     """
     pt_osm = Path(pt_osm)
     entry = network.net_file.parent
-    key = _key(pt_osm)
+    key = _key(pt_osm, invented_operators)
     busstops = entry / f"{name}.busstops.{key}.add.xml"
     lines_file = entry / f"{name}.lines.{key}.json"
     report_file = entry / f"{name}.lines.{key}.csv"
