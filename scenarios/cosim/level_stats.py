@@ -8,7 +8,9 @@ finished so far, and the runs' ``*.trace.parquet``), takes the trips that drove 
 commercial speed (route length over trip time, dwell included) [km/h], stops per km (every
 standstill the bus came to, bus stops included), stops per km away from bus stops (the same
 less the line's bus stops: signals and queues), traction and battery energy per km
-[kWh/km], and SUMO's teleports per run.
+[kWh/km], and SUMO's teleports per run; then where the traction energy goes
+(:func:`road_work_terms`): the work the buses put into speeding up, against air and rolling
+resistance, the traction drawn and the energy regenerated, per km.
 """
 from __future__ import annotations
 
@@ -19,8 +21,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ebus.glossary import S_PER_H, TRAFFIC_LEVEL_NAMES
+from ebus.glossary import J_PER_KWH, S_PER_H, TRAFFIC_LEVEL_NAMES
 from ecp.errors import InputError
+from scenarios.plant import FleetDistributions
+from scenarios.plant.powertrain import G_MPS2, air_density_kgpm3
 from sumo_nets.build import build_network
 
 #: a bus is standing below this speed [m/s] and has driven off above the second
@@ -39,6 +43,62 @@ def standstills(speed_mps: np.ndarray) -> int:
     return count
 
 
+#: the columns of :func:`road_work_terms` [J], in the level table per km [kWh/km]
+WORK_TERMS = ("inertial_positive", "aero", "rolling", "traction_drawn", "traction_regenerated")
+
+
+def road_work_terms(time_s, speed_mps, mass_kg, traction_power_w, *, ambient_temperature_c: float = 0.0,
+                    fleet: FleetDistributions = FleetDistributions()) -> dict[str, float]:
+    r"""Where one trip's traction energy goes, from its trace [J].
+
+    Parameters
+    ----------
+    time_s, speed_mps, mass_kg, traction_power_w : (n,) the trace at its steps (mass: the
+        ECAS reading the ECP used; power: the truth's traction power at the inverter).
+    ambient_temperature_c : sets the air density [C].
+    fleet : the fleet's distributions; the centres of its ranges are used (the trace does not
+        record each bus's drawn parameters, so the terms are those of the nominal bus).
+
+    Notes
+    -----
+    With :math:`a = \Delta v / \Delta t` and :math:`\bar v` the mean speed of each step:
+
+    .. math:: W_{inertial+} = \sum \max\big((m + m_{rot})\, a\, \bar v, 0\big) \Delta t,\quad
+              W_{aero} = \sum \tfrac12 \rho C_d A\, \bar v^3 \Delta t,\quad
+              W_{roll} = \sum m g c_{r0} (1 + \bar v / v_{cr})\, \bar v\, \Delta t
+
+    and the drawn / regenerated traction energy the positive / negative parts of
+    :math:`\sum P \Delta t`. Without wind and grade (Adlershof is flat).
+    """
+    t, v = np.asarray(time_s, float), np.asarray(speed_mps, float)
+    m, p = np.asarray(mass_kg, float), np.asarray(traction_power_w, float)
+    dt, vbar = np.diff(t), 0.5 * (v[1:] + v[:-1])
+    a = np.diff(v) / np.where(dt > 0, dt, np.inf)
+    centre = lambda r: 0.5 * (r[0] + r[1])  # noqa: E731
+    m_rot, cd, cr = centre(fleet.rotating_inertia_kg), centre(fleet.drag_coef), centre(fleet.rolling_coef)
+    rho = float(air_density_kgpm3(ambient_temperature_c))
+    mm = 0.5 * (m[1:] + m[:-1])
+    step_j = p[1:] * dt  # the power reported at the end of each step, over the step
+    return dict(inertial_positive=float(np.sum(np.maximum((mm + m_rot) * a * vbar, 0.0) * dt)),
+                aero=float(np.sum(0.5 * rho * cd * fleet.frontal_area_m2 * vbar ** 3 * dt)),
+                rolling=float(np.sum(mm * G_MPS2 * cr * (1.0 + vbar / fleet.rolling_speed_mps) * vbar * dt)),
+                traction_drawn=float(np.sum(np.maximum(step_j, 0.0))),
+                traction_regenerated=float(-np.sum(np.minimum(step_j, 0.0))))
+
+
+def _trace_terms(out: Path, ok: pd.DataFrame) -> tuple[dict, dict]:
+    """Standstills and :func:`road_work_terms` of every finished trip, from the runs' traces."""
+    stops, terms = {}, {}
+    cols = ["trip_id", "time_s", "speed_mps", "mass_ecp_kg", "traction_power_true_w"]
+    for run in ok["run"].unique():
+        tr = pd.read_parquet(Path(out) / "runs" / f"{run}.trace.parquet", columns=cols)
+        for tid, g in tr.groupby("trip_id", sort=False):
+            stops[(run, tid)] = standstills(g["speed_mps"].to_numpy())
+            terms[(run, tid)] = road_work_terms(g["time_s"], g["speed_mps"], g["mass_ecp_kg"],
+                                                g["traction_power_true_w"])
+    return stops, terms
+
+
 def level_table(out: Path, network: str = "adlershof") -> pd.DataFrame:
     """The per-level table (see the module docstring)."""
 
@@ -53,12 +113,11 @@ def level_table(out: Path, network: str = "adlershof") -> pd.DataFrame:
         raise InputError(f"{path}: not found (run python -m scenarios.evaluate --out {out} first)")
     n_stops = {ln.line_id: len(ln.stops) for ln in build_network(network).lines}
     ok = trips[trips["finished"].astype(bool) & ~trips["teleported"].astype(bool)].copy()
-    stops = {}
-    for run in ok["run"].unique():
-        tr = pd.read_parquet(Path(out) / "runs" / f"{run}.trace.parquet", columns=["trip_id", "speed_mps"])
-        for tid, g in tr.groupby("trip_id", sort=False):
-            stops[(run, tid)] = standstills(g["speed_mps"].to_numpy())
-    ok["stops"] = [stops.get((r, t), np.nan) for r, t in zip(ok["run"], ok["trip_id"])]
+    stops, terms = _trace_terms(out, ok)
+    keys = list(zip(ok["run"], ok["trip_id"]))
+    ok["stops"] = [stops.get(k, np.nan) for k in keys]
+    for name in WORK_TERMS:
+        ok[name] = [terms[k][name] if k in terms else np.nan for k in keys]
     ok["other_stops"] = ok["stops"] - ok["line_id"].map(n_stops)
     rows = []
     for level in [lv for lv in TRAFFIC_LEVEL_NAMES if lv in set(ok["traffic"])]:
@@ -72,7 +131,8 @@ def level_table(out: Path, network: str = "adlershof") -> pd.DataFrame:
             traction_kwh_per_km=g["energy_traction_true_kwh"].sum() / km,
             battery_kwh_per_km=g["energy_battery_true_kwh"].sum() / km,
             wape_paper_mean_percent=g["wape_percent"].mean(),
-            teleports_per_run=runs.mean(), trips_not_finished=int((trips["traffic"] == level).sum() - len(g))))
+            teleports_per_run=runs.mean(), trips_not_finished=int((trips["traffic"] == level).sum() - len(g)),
+            **{f"{name}_kwh_per_km": g[name].sum() / J_PER_KWH / km for name in WORK_TERMS}))
     return pd.DataFrame(rows)
 
 
