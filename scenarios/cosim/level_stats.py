@@ -10,7 +10,9 @@ standstill the bus came to, bus stops included), stops per km away from bus stop
 less the line's bus stops: signals and queues), traction and battery energy per km
 [kWh/km], and SUMO's teleports per run; then where the traction energy goes
 (:func:`road_work_terms`): the work the buses put into speeding up, against air and rolling
-resistance, the traction drawn and the energy regenerated, per km.
+resistance, the traction drawn and the energy regenerated, per km; and the speed-up episodes
+(:func:`speed_ups`) per km, their mean peak speed [km/h] and the kinetic energy per kg they
+add per km [J/kg/km].
 """
 from __future__ import annotations
 
@@ -41,6 +43,33 @@ def standstills(speed_mps: np.ndarray) -> int:
         elif v > MOVING_MPS:
             moving = True
     return count
+
+
+#: a speed-up episode starts when the speed rises by more than this in a step, and lasts
+#: until it falls by more than this [m/s]
+EPISODE_DV_MPS = 0.05
+
+
+def speed_ups(speed_mps) -> tuple[int, float, float]:
+    """Speed-up episodes of a speed series: (count, sum of their peak speeds [m/s], sum of their
+    kinetic gains ``(v_peak^2 - v_start^2) / 2`` [J/kg]).
+
+    An episode starts at a step where the speed rises by more than :data:`EPISODE_DV_MPS` and
+    runs until it falls by more than that (a plateau at cruise belongs to the episode).
+    """
+    v = np.asarray(speed_mps, dtype=float)
+    dv = np.diff(v)
+    n, peaks, gain, i = 0, 0.0, 0.0, 0
+    while i < len(dv):
+        if dv[i] <= EPISODE_DV_MPS:
+            i += 1
+            continue
+        j = i
+        while j < len(dv) and dv[j] >= -EPISODE_DV_MPS:
+            j += 1
+        top = float(v[i:j + 1].max())
+        n, peaks, gain, i = n + 1, peaks + top, gain + 0.5 * (top ** 2 - v[i] ** 2), j
+    return n, peaks, gain
 
 
 #: the columns of :func:`road_work_terms` [J], in the level table per km [kWh/km]
@@ -87,16 +116,17 @@ def road_work_terms(time_s, speed_mps, mass_kg, traction_power_w, *, ambient_tem
 
 
 def _trace_terms(out: Path, ok: pd.DataFrame) -> tuple[dict, dict]:
-    """Standstills and :func:`road_work_terms` of every finished trip, from the runs' traces."""
-    stops, terms = {}, {}
+    """Standstills, :func:`road_work_terms` and :func:`speed_ups` of every trip, from the runs' traces."""
+    stops, terms, ups = {}, {}, {}
     cols = ["trip_id", "time_s", "speed_mps", "mass_ecp_kg", "traction_power_true_w"]
     for run in ok["run"].unique():
         tr = pd.read_parquet(Path(out) / "runs" / f"{run}.trace.parquet", columns=cols)
         for tid, g in tr.groupby("trip_id", sort=False):
             stops[(run, tid)] = standstills(g["speed_mps"].to_numpy())
+            ups[(run, tid)] = speed_ups(g["speed_mps"].to_numpy())
             terms[(run, tid)] = road_work_terms(g["time_s"], g["speed_mps"], g["mass_ecp_kg"],
                                                 g["traction_power_true_w"])
-    return stops, terms
+    return stops, terms, ups
 
 
 def level_table(out: Path, network: str = "adlershof") -> pd.DataFrame:
@@ -113,9 +143,11 @@ def level_table(out: Path, network: str = "adlershof") -> pd.DataFrame:
         raise InputError(f"{path}: not found (run python -m scenarios.evaluate --out {out} first)")
     n_stops = {ln.line_id: len(ln.stops) for ln in build_network(network).lines}
     ok = trips[trips["finished"].astype(bool) & ~trips["teleported"].astype(bool)].copy()
-    stops, terms = _trace_terms(out, ok)
+    stops, terms, ups = _trace_terms(out, ok)
     keys = list(zip(ok["run"], ok["trip_id"]))
     ok["stops"] = [stops.get(k, np.nan) for k in keys]
+    for i, name in enumerate(("speed_ups", "peak_sum_mps", "kinetic_gain_jpkg")):
+        ok[name] = [ups[k][i] if k in ups else np.nan for k in keys]
     for name in WORK_TERMS:
         ok[name] = [terms[k][name] if k in terms else np.nan for k in keys]
     ok["other_stops"] = ok["stops"] - ok["line_id"].map(n_stops)
@@ -132,6 +164,9 @@ def level_table(out: Path, network: str = "adlershof") -> pd.DataFrame:
             battery_kwh_per_km=g["energy_battery_true_kwh"].sum() / km,
             wape_paper_mean_percent=g["wape_percent"].mean(),
             teleports_per_run=runs.mean(), trips_not_finished=int((trips["traffic"] == level).sum() - len(g)),
+            speed_ups_per_km=g["speed_ups"].sum() / km,
+            speed_up_mean_peak_kmh=3.6 * g["peak_sum_mps"].sum() / g["speed_ups"].sum(),
+            kinetic_gain_j_per_kg_per_km=g["kinetic_gain_jpkg"].sum() / km,
             **{f"{name}_kwh_per_km": g[name].sum() / J_PER_KWH / km for name in WORK_TERMS}))
     return pd.DataFrame(rows)
 

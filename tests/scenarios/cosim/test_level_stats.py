@@ -43,3 +43,15 @@ def test_road_work_terms_by_hand():
     n_brake = int((np.diff(v) < 0).sum())
     assert w["traction_regenerated"] == 50e3 * n_brake and w["traction_drawn"] == 80e3 * (len(v) - 1 - n_brake)
     assert 0 < w["aero"] / J_PER_KWH < 1  # kWh for 0.6 km: the orders of magnitude of a bus
+
+
+def test_speed_ups_count_episodes_their_peaks_and_gains():
+    from scenarios.cosim.level_stats import speed_ups
+
+    up = lambda a, b: np.linspace(a, b, 6)  # noqa: E731
+    # rest -> 10 m/s, cruise, down to 4, up again to 8, brake to rest: two episodes
+    v = np.concatenate([up(0, 10), np.full(5, 10.0), up(10, 4)[1:], up(4, 8)[1:], up(8, 0)[1:]])
+    n, peaks, gain = speed_ups(v)
+    assert n == 2 and peaks == 18.0
+    assert np.isclose(gain, 0.5 * (10 ** 2 - 0) + 0.5 * (8 ** 2 - 4 ** 2))
+    assert speed_ups(np.full(10, 7.0)) == (0, 0.0, 0.0) and speed_ups(up(9, 0)) == (0, 0.0, 0.0)
