@@ -67,12 +67,31 @@ def simulate_history(scenario, seeds, out: Path, until: str | None, run_day: Day
                            tuple(int(s) for s in seeds))
 
 
-def history_key(scenario: Scenario, until: str | None) -> str:
-    """What the history depends on: the scenario without its seed and energy source, and ``until``."""
+#: the packages whose code simulates a history day (the key hashes their sources)
+SIMULATING_PACKAGES = ("ebus", "ecp", "scenarios", "scheduler", "sumo_nets")
+_ROOT = Path(__file__).resolve().parents[1]
+
+
+def code_digest(root: Path = _ROOT, packages=SIMULATING_PACKAGES) -> str:
+    """SHA-256 over the ``.py`` sources of ``packages`` under ``root`` (path and bytes, sorted)
+    and SUMO's version: a history simulated by other code is not reused."""
+    from importlib.metadata import version  # noqa: PLC0415
+
+    h = hashlib.sha256(version("eclipse-sumo").encode())
+    for pkg in packages:
+        for f in sorted((Path(root) / pkg).rglob("*.py")):
+            h.update(str(f.relative_to(root)).encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def history_key(scenario: Scenario, until: str | None, code: str | None = None) -> str:
+    """What the history depends on: the scenario without its seed and energy source, ``until``
+    and the simulating code (``code``: :func:`code_digest` by default)."""
     data = scenario.to_dict()
     data["meta"].pop("seed", None)
     data["planning"].pop("energy_source", None)
-    text = json.dumps({"scenario": data, "until": until}, sort_keys=True, default=str)
+    text = json.dumps({"scenario": data, "until": until, "code": code if code is not None else code_digest()},
+                      sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

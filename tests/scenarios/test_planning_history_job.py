@@ -37,6 +37,20 @@ def test_history_is_simulated_once_then_read_from_the_cache():
     assert history_key(scenario(), UNTIL) != history_key(scenario(**{"fleet.battery_kwh": 200.0}), UNTIL)
 
 
+def test_a_history_simulated_by_other_code_is_not_reused(tmp_path):
+    from scenarios.planning_history import code_digest
+
+    (tmp_path / "ecp").mkdir()
+    src = tmp_path / "ecp" / "model.py"
+    src.write_text("K = 1\n")
+    before = code_digest(tmp_path, ("ecp",))
+    assert code_digest(tmp_path, ("ecp",)) == before
+    src.write_text("K = 2\n")
+    assert code_digest(tmp_path, ("ecp",)) != before
+    assert history_key(scenario(), UNTIL, code=before) != history_key(scenario(), UNTIL, code=code_digest(tmp_path, ("ecp",)))
+    assert history_key(scenario(), UNTIL) == history_key(scenario(), UNTIL, code=code_digest())
+
+
 def test_an_evaluated_seed_inside_the_history_is_refused():
     with pytest.raises(InputError, match="also an evaluated seed"):
         prepare(scenario(seed=HISTORY_SEED_BASE), UNTIL)
