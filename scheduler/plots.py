@@ -27,7 +27,8 @@ from matplotlib.ticker import FuncFormatter, MultipleLocator  # noqa: E402
 
 from ebus.glossary import S_PER_H, TripStatus  # noqa: E402
 
-__all__ = ["plot_comparison", "plot_gantt", "plot_run", "plot_soc", "run_title", "time_range_s"]
+__all__ = ["figure_width_in", "gantt_figure", "plot_comparison", "plot_gantt", "plot_run", "plot_soc", "run_title", "soc_figure",
+           "tick_step_s", "time_range_s"]
 
 SERVED, CANCELLED, STRANDED = TripStatus.SERVED.value, TripStatus.CANCELLED.value, TripStatus.STRANDED.value
 NOT_SERVED = TripStatus.NOT_SERVED.value  #: started but not driven to the end (SUMO teleported the bus)
@@ -44,11 +45,46 @@ def run_title(scenario: str, traffic: str, seed: int) -> str:
     return f"scenario {scenario}, traffic {traffic}, seed {seed}"
 
 
-def _hhmm_axis(ax, x_range_s: tuple[float, float] | None) -> None:
-    ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{int(x // 3600):02d}:{int(x % 3600 // 60):02d}"))
+#: major tick steps of the time axis [s], the smallest that gives at most MAX_TICKS labels is used
+TICK_STEPS_S = (900.0, 1800.0, 3600.0, 7200.0, 10800.0, 21600.0)
+MAX_TICKS = 14
+#: the comparison figure's SOC panels are about half as wide
+COMPARISON_MAX_TICKS = 7
+#: figure width [in]: WIDTH_IN up to WIDTH_SPAN_H of day, then WIDTH_PER_H more per hour, at most WIDTH_MAX_IN
+WIDTH_IN, WIDTH_SPAN_H, WIDTH_PER_H, WIDTH_MAX_IN = 12.0, 8.0, 0.5, 22.0
+#: rows of one column of the SOC plot's bus legend (more buses: more columns)
+LEGEND_ROWS = 8
+
+
+def tick_step_s(span_s: float, max_ticks: int = MAX_TICKS) -> float:
+    """The major tick step [s] of a time axis ``span_s`` long: 15 min for a morning, 2 h for a
+    whole service day, so the HH:MM labels never run into each other."""
+    for step in TICK_STEPS_S:
+        if span_s / step <= max_ticks:
+            return step
+    return TICK_STEPS_S[-1]
+
+
+def figure_width_in(x_range_s: tuple[float, float] | None) -> float:
+    """Width of a time-axis figure [in]: wider for a longer day, so a 10-minute trip stays a bar."""
+    if x_range_s is None:
+        return WIDTH_IN
+    span_h = (x_range_s[1] - x_range_s[0]) / S_PER_H
+    return float(min(WIDTH_MAX_IN, WIDTH_IN + max(0.0, span_h - WIDTH_SPAN_H) * WIDTH_PER_H))
+
+
+def _hhmm(x: float, _=None) -> str:
+    return f"{int(x // 3600):02d}:{int(x % 3600 // 60):02d}"
+
+
+def _hhmm_axis(ax, x_range_s: tuple[float, float] | None, max_ticks: int = MAX_TICKS) -> None:
+    ax.xaxis.set_major_formatter(FuncFormatter(_hhmm))
     if x_range_s is not None:
-        span = x_range_s[1] - x_range_s[0]
-        ax.xaxis.set_major_locator(MultipleLocator(1800.0 if span > 3 * S_PER_H else 900.0))
+        step = tick_step_s(x_range_s[1] - x_range_s[0], max_ticks)
+        ax.xaxis.set_major_locator(MultipleLocator(step))
+        if step > S_PER_H:  # hour lines between the labels of a long day
+            ax.xaxis.set_minor_locator(MultipleLocator(S_PER_H))
+            ax.grid(axis="x", which="minor", alpha=0.12)
         ax.set_xlim(*x_range_s)
     ax.set_xlabel("time of day [HH:MM]")
 
@@ -103,11 +139,22 @@ def plot_gantt(per_trip: pd.DataFrame, charging: pd.DataFrame, path: str | Path,
     :func:`plot_run`) so the modes' charts compare directly. Trips of one bus that follow
     each other without a gap are kept apart by a white edge.
     """
+    fig = gantt_figure(per_trip, charging, title=title, x_range_s=x_range_s, rows=rows, line_colors=line_colors)
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def gantt_figure(per_trip: pd.DataFrame, charging: pd.DataFrame, *, title: str = "",
+                 x_range_s: tuple[float, float] | None = None, rows: list[str] | None = None,
+                 line_colors: dict | None = None):
+    """The figure :func:`plot_gantt` saves (open; the caller closes it)."""
     modes = list(dict.fromkeys(per_trip["mode"]))
     rows = rows or _bus_rows(per_trip, charging)
     colors = line_colors or _line_colors(per_trip)
     x_range_s = x_range_s or time_range_s(per_trip, charging)
-    fig, axes = plt.subplots(len(modes), 1, figsize=(12, 0.42 * len(rows) * len(modes) + 1.8),
+    fig, axes = plt.subplots(len(modes), 1, figsize=(figure_width_in(x_range_s), 0.42 * len(rows) * len(modes) + 1.8),
                              squeeze=False)
     for ax, mode in zip(axes[:, 0], modes):
         pt = per_trip[per_trip["mode"] == mode]
@@ -130,10 +177,7 @@ def plot_gantt(per_trip: pd.DataFrame, charging: pd.DataFrame, path: str | Path,
     axes[0, 0].legend(handles=handles, loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8,
                       frameon=False)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def _gantt_panel(ax, pt: pd.DataFrame, ch: pd.DataFrame, row: dict, colors: dict) -> None:
@@ -173,11 +217,23 @@ def plot_soc(soc_series: pd.DataFrame, path: str | Path, reserve_soc: float | No
     under the line while it charges, a red cross at the bottom at the planned departure of a
     cancelled trip (and a black cross where a bus was stranded); the reserve as a dashed line.
     """
+    fig = soc_figure(soc_series, reserve_soc, trips=trips, charging=charging, title=title, x_range_s=x_range_s)
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def soc_figure(soc_series: pd.DataFrame, reserve_soc: float | None = None, *,
+               trips: pd.DataFrame | None = None, charging: pd.DataFrame | None = None, title: str = "",
+               x_range_s: tuple[float, float] | None = None):
+    """The figure :func:`plot_soc` saves (open; the caller closes it)."""
     modes = list(dict.fromkeys(soc_series["mode"]))
     buses = sorted(set(soc_series["bus_id"]), key=lambda b: (str(b).startswith("spare"), str(b)))
     color = {b: c for b, c in zip(buses, _bus_palette(len(buses)))}
     x_range_s = x_range_s or time_range_s(soc_series, trips, charging, pad_s=120.0)
-    fig, axes = plt.subplots(len(modes), 1, figsize=(12, 4.2 * len(modes)), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(len(modes), 1, figsize=(figure_width_in(x_range_s), 4.2 * len(modes)), sharex=True,
+                             squeeze=False)
     for ax, mode in zip(axes[:, 0], modes):
         s = soc_series[soc_series["mode"] == mode]
         for bus in buses:
@@ -198,7 +254,8 @@ def plot_soc(soc_series: pd.DataFrame, path: str | Path, reserve_soc: float | No
         ax.set_title(f"{mode}: SOC of every bus" + (f" ({title})" if title else ""), fontsize=10)
         _hhmm_axis(ax, x_range_s)
         bus_legend = ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8, frameon=False,
-                               title="bus (spares dashed)", title_fontsize=8)
+                               title="bus (spares dashed)", title_fontsize=8,
+                               ncol=max(1, -(-len(buses) // LEGEND_ROWS)))
         ax.add_artist(bus_legend)
         ax.legend(handles=[Line2D([], [], marker="^", ls="", color="0.3", label="trip departs"),
                            Line2D([], [], lw=5, color=CHARGING_COLOR, alpha=0.35, label="charging"),
@@ -208,10 +265,7 @@ def plot_soc(soc_series: pd.DataFrame, path: str | Path, reserve_soc: float | No
                                   + (f" {reserve_soc:.2f}" if reserve_soc is not None else ""))],
                   loc="lower left", bbox_to_anchor=(1.005, 0.0), fontsize=8, frameon=False)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def _soc_marks(ax, mode: str, trips: pd.DataFrame | None, color: dict) -> None:
@@ -257,7 +311,7 @@ def plot_comparison(trips: pd.DataFrame, soc: pd.DataFrame, path: str | Path, *,
         ax.set_ylabel("state of charge [-]")
         ax.grid(alpha=0.3)
         ax.set_title(f"{mode}: SOC over the fleet ({s['bus_id'].nunique()} buses)", fontsize=10)
-        _hhmm_axis(ax, x_range_s)
+        _hhmm_axis(ax, x_range_s, max_ticks=COMPARISON_MAX_TICKS)
         ax.legend(loc="lower left", fontsize=7)
     ax = fig.add_subplot(grid[0, len(modes)])
     _count_bars(ax, trips, modes)

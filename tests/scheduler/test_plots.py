@@ -6,6 +6,7 @@ reader relies on: the files, both modes on the same rows and time axis, cancelle
 """
 from __future__ import annotations
 
+import matplotlib.legend
 import pandas as pd
 import pytest
 from PIL import Image
@@ -55,3 +56,73 @@ def test_comparison_counts_every_status(day):
     c = _counts(t)
     assert c["not served"] == 2
     assert c["served"] + c["cancelled"] + c["stranded"] + c["not served"] == len(t)
+
+
+# ------------------------------------------------------------------ a whole service day
+def _label_overlaps(fig) -> list[tuple[str, str]]:
+    """Pairs of neighbouring visible x tick labels whose drawn boxes overlap, on every axes."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    bad = []
+    for ax in fig.axes:
+        lo, hi = ax.get_xlim()
+        labels = [t for t, x in zip(ax.get_xticklabels(), ax.get_xticks())
+                  if lo <= x <= hi and t.get_visible() and t.get_text()]
+        boxes = [t.get_window_extent(renderer) for t in labels]
+        bad += [(a.get_text(), b.get_text()) for (a, ba), (b, bb) in
+                zip(zip(labels, boxes), zip(labels[1:], boxes[1:])) if ba.overlaps(bb)]
+    return bad
+
+
+@pytest.fixture(scope="module")
+def whole_day():
+    """05:00-26:00, the Helsinki starter scenario's service day, on 15 buses (its fleet), static."""
+    inst = synthetic_instance(n_lines=2, start_s=5 * 3600, end_s=26 * 3600, headway_s=2400, n_buses=13,
+                              n_spares=2)
+    plan = plan_static(inst, StaticPlanConfig(), "heuristic")
+    run = replay(inst, StaticDispatcher(plan, inst), seed=1)  # one mode: the axes are what is checked
+    return run.per_trip, run.soc_series, run.charging
+
+
+def test_whole_day_time_axis_labels_do_not_collide(whole_day):
+    """Over 21 hours the half-hour ticks of a morning gave 43 labels running into each other;
+    the tick step now grows with the span and the figure widens, labels stay HH:MM."""
+    import matplotlib.pyplot as plt
+
+    from scheduler.plots import figure_width_in, gantt_figure, soc_figure, tick_step_s
+
+    trips, soc, charging = whole_day
+    x_range = time_range_s(trips, soc, charging)
+    assert x_range[1] - x_range[0] > 20 * 3600
+    assert tick_step_s(3.5 * 3600) == 900.0  # a morning keeps its quarter hours
+    assert tick_step_s(x_range[1] - x_range[0]) == 7200.0
+    assert figure_width_in(x_range) > figure_width_in((6 * 3600, 9.5 * 3600)) == 12.0
+    for fig in (soc_figure(soc, 0.2, trips=trips, charging=charging, x_range_s=x_range),
+                gantt_figure(trips, charging, x_range_s=x_range)):
+        try:
+            assert _label_overlaps(fig) == []
+            texts = [t.get_text() for ax in fig.axes for t in ax.get_xticklabels() if t.get_text()]
+            assert "24:00" in texts and all(len(t) == 5 and t[2] == ":" for t in texts)
+        finally:
+            plt.close(fig)
+
+
+def test_soc_legends_of_a_large_fleet_do_not_overlap(whole_day):
+    """15 buses in one legend column ran into the marks' legend below it (Helsinki's fleet)."""
+    import matplotlib.pyplot as plt
+
+    from scheduler.plots import soc_figure
+
+    trips, soc, charging = whole_day
+    assert soc["bus_id"].nunique() >= 13
+    fig = soc_figure(soc, 0.2, trips=trips)
+    try:
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        ax = fig.axes[0]
+        legends = [a for a in ax.get_children() if isinstance(a, matplotlib.legend.Legend)]
+        assert len(legends) == 2
+        a, b = (lg.get_window_extent(renderer) for lg in legends)
+        assert not a.overlaps(b)
+    finally:
+        plt.close(fig)
