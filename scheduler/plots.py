@@ -16,6 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib
+import matplotlib.legend
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -265,7 +266,22 @@ def soc_figure(soc_series: pd.DataFrame, reserve_soc: float | None = None, *,
                                   + (f" {reserve_soc:.2f}" if reserve_soc is not None else ""))],
                   loc="lower left", bbox_to_anchor=(1.005, 0.0), fontsize=8, frameon=False)
     fig.tight_layout()
+    _legends_on_page(fig)
     return fig
+
+
+def _legends_on_page(fig, pad: float = 0.005) -> None:
+    """Narrow the axes until every legend right of them ends on the page (tight_layout does
+    not count a legend added with ``add_artist``, and cut off a bus legend of two columns)."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    legends = [a for ax in fig.axes for a in ax.get_children() if isinstance(a, matplotlib.legend.Legend)]
+    if not legends:
+        return
+    right = max(lg.get_window_extent(renderer).x1 for lg in legends)
+    over = (right - fig.bbox.x1) / fig.bbox.width
+    if over > -pad:
+        fig.subplots_adjust(right=fig.subplotpars.right - over - pad)
 
 
 def _soc_marks(ax, mode: str, trips: pd.DataFrame | None, color: dict) -> None:

@@ -108,7 +108,8 @@ def test_whole_day_time_axis_labels_do_not_collide(whole_day):
 
 
 def test_soc_legends_of_a_large_fleet_do_not_overlap(whole_day):
-    """15 buses in one legend column ran into the marks' legend below it (Helsinki's fleet)."""
+    """15 buses in one legend column ran into the marks' legend below it (Helsinki's fleet); in
+    two columns the legend must still fit on the page."""
     import matplotlib.pyplot as plt
 
     from scheduler.plots import soc_figure
@@ -124,5 +125,8 @@ def test_soc_legends_of_a_large_fleet_do_not_overlap(whole_day):
         assert len(legends) == 2
         a, b = (lg.get_window_extent(renderer) for lg in legends)
         assert not a.overlaps(b)
+        page = fig.bbox  # and both are on the page, not cut off at its right edge
+        assert all(page.x0 <= box.x0 and box.x1 <= page.x1 and page.y0 <= box.y0 and box.y1 <= page.y1
+                   for box in (a, b)), (a, b, page)
     finally:
         plt.close(fig)
