@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import argparse
 import re
+import signal
 import sys
+import threading
 import time
 from typing import Any, Callable, TextIO
 
@@ -45,14 +47,32 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
+def _terminated(signum, _frame):
+    raise SystemExit(128 + signum)
+
+
 def run_cli(body: Callable[[], int]) -> int:
     """``body()``'s exit code; an InputError becomes ``error: <one line>`` on stderr and exit 2.
 
     So does an OSError meaning the output location cannot take a file (full disk, read-only,
     file size limit: :func:`scenarios.outputs.is_output_oserror`). Every other exception
     propagates (a bug: traceback, exit 1).
-    """
 
+    A SIGTERM (``kill PID``, a batch system's time limit) becomes ``SystemExit(143)`` while
+    ``body`` runs, so its ``finally`` blocks and context managers run as for Ctrl-C: a killed
+    run removes its staging directory (:func:`scenarios.outputs.staged_output`) and closes
+    SUMO instead of leaving both behind.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return _run_body(body)
+    previous = signal.signal(signal.SIGTERM, _terminated)
+    try:
+        return _run_body(body)
+    finally:
+        signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+
+
+def _run_body(body: Callable[[], int]) -> int:
     try:
         return body()
     except InputError as exc:

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import errno
 import io
+from pathlib import Path
 
 import pytest
 
@@ -62,3 +63,45 @@ def test_run_cli_exit_codes(capsys):
 def test_overrides_unknown_flag():
     with pytest.raises(InputError, match=r"^--colour: not a scenario override"):
         apply_cli_overrides(default_scenario(), {"--colour": "red"})
+
+
+_KILLED_RUN = """
+import sys, time
+from pathlib import Path
+from scenarios.cli import run_cli
+from scenarios.outputs import staged_output
+
+def body():
+    with staged_output(Path(sys.argv[1])) as stage:
+        (stage / "trace_static.parquet").write_bytes(b"half a day")
+        print("staged", flush=True)
+        time.sleep(60)
+    return 0
+
+raise SystemExit(run_cli(body))
+"""
+
+
+def test_a_killed_run_leaves_no_staging_directory(tmp_path):
+    """``kill PID`` of a whole-day run (20+ min) left ``.out.staging-*`` with its partial files
+    beside the result, which staged_output promises never to leave: SIGTERM now unwinds like
+    Ctrl-C, the staging directory is removed and the exit status is 143."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(Path(__file__).resolve().parents[2]),
+                                                                   os.environ.get("PYTHONPATH")) if p))
+    proc = subprocess.Popen([sys.executable, "-c", _KILLED_RUN, str(out)], stdout=subprocess.PIPE, text=True,
+                            env=env)
+    try:
+        assert proc.stdout.readline().strip() == "staged"
+        assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".run.staging-")]
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=30) == 128 + signal.SIGTERM
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert list(tmp_path.iterdir()) == []  # neither a result nor a half-written one beside it
