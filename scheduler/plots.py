@@ -340,7 +340,10 @@ def plot_comparison(trips: pd.DataFrame, soc: pd.DataFrame, path: str | Path, *,
 
 
 def _counts(t: pd.DataFrame) -> dict[str, int]:
-    delay = t["departure_delay_s"].to_numpy(float) if "departure_delay_s" in t.columns else np.zeros(len(t))
+    # late departures of served trips only, as the run summary counts them
+    served = t["status"] == SERVED
+    delay = (t.loc[served, "departure_delay_s"].to_numpy(float) if "departure_delay_s" in t.columns
+             else np.zeros(int(served.sum())))
     return {"served": int((t["status"] == SERVED).sum()), "cancelled": int((t["status"] == CANCELLED).sum()),
             "stranded": int((t["status"] == STRANDED).sum()),
             "not served": int((t["status"] == NOT_SERVED).sum()),

@@ -56,6 +56,12 @@ def test_comparison_counts_every_status(day):
     c = _counts(t)
     assert c["not served"] == 2
     assert c["served"] + c["cancelled"] + c["stranded"] + c["not served"] == len(t)
+    # late departures count served trips only, as summary.json does: a late trip SUMO then
+    # teleported is not a late departure of the day (found on the whole Helsinki day: 295 vs 288)
+    t["departure_delay_s"] = 0.0
+    t.loc[t.index[t["status"] == "not_served"], "departure_delay_s"] = 600.0
+    t.loc[t.index[t["status"] == "served"][:1], "departure_delay_s"] = 600.0
+    assert _counts(t)["late > 1 min"] == _counts(t)["late > 3 min"] == 1
 
 
 # ------------------------------------------------------------------ a whole service day
