@@ -201,8 +201,9 @@ def write_outputs(out: Path, w: Wiring, record: dict, summaries: list[dict],
     if w.outputs.plots:
         soc = pd.concat([_with_mode(r.day.soc_series, r.mode) for r in results], ignore_index=True)
         charging = pd.concat([_with_mode(r.day.charging, r.mode) for r in results], ignore_index=True)
+        deadheads = pd.concat([r.engine.deadheads.assign(mode=r.mode) for r in results], ignore_index=True)
         plot_run(out, trips, soc, charging, title=run_title(w.name, w.day.traffic, w.day.seed),
-                 reserve_soc=w.fleet.battery.reserve_soc)
+                 reserve_soc=w.fleet.battery.reserve_soc, deadheads=deadheads)
 
 
 def dispatcher_of(mode: str, prep: Prepared):

@@ -34,6 +34,7 @@ __all__ = ["figure_width_in", "gantt_figure", "plot_comparison", "plot_gantt", "
 SERVED, CANCELLED, STRANDED = TripStatus.SERVED.value, TripStatus.CANCELLED.value, TripStatus.STRANDED.value
 NOT_SERVED = TripStatus.NOT_SERVED.value  #: started but not driven to the end (SUMO teleported the bus)
 CHARGING_COLOR = "tab:green"
+DEADHEAD_COLOR = "0.2"  #: an empty bus driving between places
 STRANDED_COLOR = "tab:red"
 CANCELLED_COLOR = "0.55"
 #: a late departure in the counts of the comparison figure [s] (the run summary's 1 and 3 min)
@@ -132,15 +133,17 @@ def _line_colors(trips: pd.DataFrame) -> dict[str, str]:
 
 def plot_gantt(per_trip: pd.DataFrame, charging: pd.DataFrame, path: str | Path, *, title: str = "",
                x_range_s: tuple[float, float] | None = None, rows: list[str] | None = None,
-               line_colors: dict | None = None) -> Path:
+               line_colors: dict | None = None, deadheads: pd.DataFrame | None = None) -> Path:
     """Trips (coloured by line, red when stranded, grey hatched when cancelled) and charging
-    sessions (green, under the trip bars) per bus over the day; one panel per mode.
+    sessions (green, under the trip bars) per bus over the day, and the deadheads driven
+    (``deadheads_<mode>.parquet``: dark grey, above the trip bars); one panel per mode.
 
     Pass the same ``x_range_s``, ``rows`` and ``line_colors`` for every mode (see
     :func:`plot_run`) so the modes' charts compare directly. Trips of one bus that follow
     each other without a gap are kept apart by a white edge.
     """
-    fig = gantt_figure(per_trip, charging, title=title, x_range_s=x_range_s, rows=rows, line_colors=line_colors)
+    fig = gantt_figure(per_trip, charging, title=title, x_range_s=x_range_s, rows=rows, line_colors=line_colors,
+                       deadheads=deadheads)
     path = Path(path)
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -149,7 +152,7 @@ def plot_gantt(per_trip: pd.DataFrame, charging: pd.DataFrame, path: str | Path,
 
 def gantt_figure(per_trip: pd.DataFrame, charging: pd.DataFrame, *, title: str = "",
                  x_range_s: tuple[float, float] | None = None, rows: list[str] | None = None,
-                 line_colors: dict | None = None):
+                 line_colors: dict | None = None, deadheads: pd.DataFrame | None = None):
     """The figure :func:`plot_gantt` saves (open; the caller closes it)."""
     modes = list(dict.fromkeys(per_trip["mode"]))
     rows = rows or _bus_rows(per_trip, charging)
@@ -161,6 +164,9 @@ def gantt_figure(per_trip: pd.DataFrame, charging: pd.DataFrame, *, title: str =
         pt = per_trip[per_trip["mode"] == mode]
         ch = charging[charging["mode"] == mode] if "mode" in charging.columns else charging
         _gantt_panel(ax, pt, ch, {b: k for k, b in enumerate(rows)}, colors)
+        if deadheads is not None and not deadheads.empty:
+            dh = deadheads[deadheads["mode"] == mode] if "mode" in deadheads.columns else deadheads
+            _deadhead_bars(ax, dh, {b: k for k, b in enumerate(rows)})
         ax.set_yticks(range(len(rows)), rows, fontsize=9)
         ax.set_ylim(len(rows) - 0.4, -0.6)
         ax.set_ylabel("bus")
@@ -175,6 +181,8 @@ def gantt_figure(per_trip: pd.DataFrame, charging: pd.DataFrame, *, title: str =
                 Patch(facecolor="white", edgecolor=CANCELLED_COLOR, hatch="xx", label="cancelled (planned time)"),
                 Patch(facecolor="white", edgecolor="0.35", hatch="..", label="not served (teleported)"),
                 Patch(color=CHARGING_COLOR, label="charging")]
+    if deadheads is not None and not deadheads.empty:
+        handles.append(Patch(color=DEADHEAD_COLOR, label="deadhead (empty, in SUMO)"))
     axes[0, 0].legend(handles=handles, loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8,
                       frameon=False)
     fig.tight_layout()
@@ -207,6 +215,13 @@ def _gantt_panel(ax, pt: pd.DataFrame, ch: pd.DataFrame, row: dict, colors: dict
         if r["bus_id"] in row:
             ax.barh(row[r["bus_id"]] + 0.33, r["end_s"] - r["start_s"], left=r["start_s"], height=0.16,
                     color=CHARGING_COLOR)
+
+
+def _deadhead_bars(ax, dh: pd.DataFrame, row: dict) -> None:
+    for _, r in dh.iterrows():
+        if r["bus_id"] in row:
+            ax.barh(row[r["bus_id"]] - 0.33, r["arrival_s"] - r["departure_s"], left=r["departure_s"],
+                    height=0.16, color=DEADHEAD_COLOR)
 
 
 def plot_soc(soc_series: pd.DataFrame, path: str | Path, reserve_soc: float | None = None, *,
@@ -370,12 +385,13 @@ def _count_bars(ax, trips: pd.DataFrame, modes: list[str]) -> None:
 
 
 def plot_run(out: str | Path, trips: pd.DataFrame, soc: pd.DataFrame, charging: pd.DataFrame, *,
-             title: str = "", reserve_soc: float | None = None) -> list[Path]:
+             title: str = "", reserve_soc: float | None = None, deadheads: pd.DataFrame | None = None) -> list[Path]:
     """Every figure of a run into ``out``: ``gantt_<mode>.png``, ``soc_<mode>.png`` per mode
     (same time axis and bus rows for all modes) and ``comparison.png`` (when two or more modes).
 
     ``trips``, ``soc``, ``charging``: the run's tables of all modes, with a ``mode`` column.
-    ``title``: :func:`run_title` (scenario, traffic, seed). Returns the paths written.
+    ``title``: :func:`run_title` (scenario, traffic, seed). ``deadheads``: the deadheads driven,
+    all modes, with a ``mode`` column (None: none). Returns the paths written.
     """
     out = Path(out)
     x_range = time_range_s(trips, soc, charging)
@@ -385,7 +401,7 @@ def plot_run(out: str | Path, trips: pd.DataFrame, soc: pd.DataFrame, charging: 
     for mode in dict.fromkeys(trips["mode"]):
         t, c, s = (f[f["mode"] == mode] for f in (trips, charging, soc))
         paths.append(plot_gantt(t, c, out / f"gantt_{mode}.png", title=title, x_range_s=x_range,
-                                rows=rows, line_colors=colors))
+                                rows=rows, line_colors=colors, deadheads=deadheads))
         paths.append(plot_soc(s, out / f"soc_{mode}.png", reserve_soc, trips=t, charging=c, title=title,
                               x_range_s=x_range))
     if trips["mode"].nunique() > 1:

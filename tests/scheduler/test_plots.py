@@ -136,3 +136,31 @@ def test_soc_legends_of_a_large_fleet_do_not_overlap(whole_day):
                    for box in (a, b)), (a, b, page)
     finally:
         plt.close(fig)
+
+
+def test_gantt_draws_the_deadheads_driven(day):
+    import matplotlib.colors as mcolors
+    import matplotlib.pyplot as plt
+
+    from scheduler.plots import DEADHEAD_COLOR, gantt_figure
+
+    trips, _, charging = day
+    t = trips[trips["mode"] == trips["mode"].iloc[0]]
+    bus = t["bus_id"].dropna().iloc[0]
+    first = float(t.loc[t["bus_id"] == bus, "actual_departure_s"].min())
+    dh = pd.DataFrame({"bus_id": [bus, bus], "departure_s": [first - 400.0, first + 5000.0],
+                       "arrival_s": [first - 100.0, first + 5300.0], "mode": t["mode"].iloc[0]})
+    grey = mcolors.to_rgba(DEADHEAD_COLOR)
+
+    def bars(fig):
+        return [p for p in fig.axes[0].patches if mcolors.to_rgba(p.get_facecolor()) == grey]
+
+    fig = gantt_figure(t, charging, deadheads=dh)
+    drawn = bars(fig)
+    assert len(drawn) == 2 and sorted(p.get_width() for p in drawn) == [300.0, 300.0]
+    assert "deadhead (empty, in SUMO)" in [x.get_text() for x in fig.axes[0].get_legend().get_texts()]
+    plt.close(fig)
+    fig = gantt_figure(t, charging)  # no deadheads: no bars, no legend entry
+    assert not bars(fig)
+    assert "deadhead (empty, in SUMO)" not in [x.get_text() for x in fig.axes[0].get_legend().get_texts()]
+    plt.close(fig)
