@@ -7,7 +7,8 @@ processes and submits the same sweep (``--runs`` seeds of the default scenario c
 ``--until``) to it by its address, exactly as ``python -m scenarios.sweep FILE --scheduler
 tcp://HOST:PORT`` does on a real cluster; each worker count writes a fresh directory. Prints
 JSON: wall time, runs per minute per worker count, and the efficiency
-throughput_W / (W x throughput_1) (1.0: perfect). Cluster start-up is outside the timing (a
+throughput_W / ((W / W_0) x throughput_W0) against the first count W_0 (1.0: perfect; null when
+only one count is measured). Cluster start-up is outside the timing (a
 real cluster is already up); result writing is inside. Other load on the machine lowers the
 numbers; ``cpus`` and the load averages are printed with them.
 """
@@ -89,7 +90,9 @@ def main(argv=None) -> int:
                                          "runs_per_min": round(60.0 * len(sweep.runs) / wall, 3)})
         base = result["by_workers"][0]
         for row in result["by_workers"]:
-            row["efficiency"] = round(row["runs_per_min"] / (row["workers"] / base["workers"] * base["runs_per_min"]), 3)
+            # against the first worker count of this run; one count alone has no baseline
+            row["efficiency"] = (None if len(result["by_workers"]) == 1 else
+                                 round(row["runs_per_min"] / (row["workers"] / base["workers"] * base["runs_per_min"]), 3))
         result["load_avg_1min_after"] = round(os.getloadavg()[0], 2)
     print(json.dumps(result, indent=2))
     return 0
