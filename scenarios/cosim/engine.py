@@ -22,6 +22,7 @@ from typing import Optional
 import numpy as np
 import pandas as pd
 
+from ebus.glossary import J_PER_KWH
 from ecp import OnlineECP, Projection
 from ecp.adaptive import AdaptiveECP
 from ecp.errors import InputError
@@ -73,7 +74,7 @@ class DeadheadRun:
     def row(self, t: float, bus_id: str, arrived: bool) -> dict:
         return dict(bus_id=bus_id, vehicle_id=self.vehicle_id, from_stop=self.path.src, to_stop=self.path.dest,
                     departure_s=self.departure_s, arrival_s=t, driven_time_s=t - self.departure_s,
-                    distance_m=self.distance_m, energy_battery_true_kwh=self.energy_j / 3.6e6,
+                    distance_m=self.distance_m, energy_battery_true_kwh=self.energy_j / J_PER_KWH,
                     arrived=arrived, teleported=self.teleported)
 
 
@@ -303,12 +304,16 @@ class Engine:
             v_mps, count = self.sumo.edge_mean_speeds(self.probe_edges)
             self._probe_rows.append((t, v_mps, count))
             self._next_probe = t + self.setup.probe_every_s
-        for run in self._deadhead:
-            if run is not None:  # from the command on, waiting to pull out included (as the ledger books it)
-                run.energy_j += float(battery_j[run.bus])
-        on_trip = np.fromiter((trips[b] is not None for b in idx.tolist()), dtype=bool, count=len(idx))
-        if self.setup.trace_every_s > 0 and t >= self._next_trace and on_trip.any():
-            self._record(t, idx[on_trip], states.subset(on_trip), dist_true[on_trip], truth)
+        if self._legs:  # only where a run has deadheads: nothing added to the per-step path otherwise
+            for run in self._deadhead:
+                if run is not None:  # from the command on, waiting to pull out included (as the ledger books it)
+                    run.energy_j += float(battery_j[run.bus])
+        if self.setup.trace_every_s > 0 and t >= self._next_trace and len(idx):
+            on_trip = np.fromiter((trips[b] is not None for b in idx.tolist()), dtype=bool, count=len(idx))
+            if on_trip.all():
+                self._record(t, idx, states, dist_true, truth)
+            elif on_trip.any():
+                self._record(t, idx[on_trip], states.subset(on_trip), dist_true[on_trip], truth)
             self._next_trace = t + self.setup.trace_every_s
         ended = []
         self.ended_deadheads = []
