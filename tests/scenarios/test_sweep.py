@@ -1,7 +1,9 @@
 """Sweeps: parsing, run ids, and real runs (SUMO, local and on a real dask LocalCluster).
 
 The SUMO sweep is 2 grid points (charger power 150 / 300 kW) x 1 seed of the default scenario
-cut at 06:20 (4 trips per mode); each run takes about 20 s.
+cut at 06:20 (4 trips), static mode only: the resume, kill, dask, truncation and full-disk tests
+each recompute runs of it, and a second mode would double their SUMO time without testing more
+of the sweep. Both modes inside one run are checked on the failed-run test's sweep.
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ name = "tiny"
 base = "default"
 seeds = [1]
 until = "06:20"
+modes = ["static"]
 
 [grid]
 "chargers.power_kw" = [150.0, 300.0]
@@ -164,10 +167,10 @@ def test_local_sweep_writes_one_file_per_run(local_out, tiny_file):
     assert files == sorted(r.run_id for r in sweep.runs)
     rec, trips = read_run(local_out / "runs" / f"{sweep.runs[0].run_id}.parquet")
     assert rec["seed"] == 1 and rec["scenario"]["meta"]["seed"] == 1
-    assert [s["mode"] for s in rec["summaries"]] == ["static", "dynamic"]
-    assert set(trips["mode"]) == {"static", "dynamic"} and (trips["run_id"] == rec["run_id"]).all()
+    assert [s["mode"] for s in rec["summaries"]] == ["static"]
+    assert set(trips["mode"]) == {"static"} and (trips["run_id"] == rec["run_id"]).all()
     summary = pd.read_csv(local_out / "summary.csv")
-    assert len(summary) == 4 and (summary["trips_planned"] == 4).all()
+    assert len(summary) == 2 and (summary["trips_planned"] == 4).all()
     assert not list(local_out.glob("runs/*.tmp")) and not (local_out / "failures").exists()
     # re-running skips every finished run
     t0 = time.perf_counter()
@@ -220,7 +223,8 @@ def test_killed_sweep_resumes_to_the_same_results(local_out, tiny_file, tmp_path
 def test_failed_run_is_recorded_and_the_others_finish(tmp_path, capsys):
     # a depot the sweep parser cannot check (stops need the network): fails when the run
     # builds its instance, in the worker
-    text = TINY.replace('"chargers.power_kw" = [150.0, 300.0]', '"fleet.depot" = ["NOWHERE", "ADL"]')
+    text = (TINY.replace('"chargers.power_kw" = [150.0, 300.0]', '"fleet.depot" = ["NOWHERE", "ADL"]')
+            .replace('modes = ["static"]', 'modes = ["static", "dynamic"]'))
     f = _write(tmp_path / "fail.toml", text)
     out = tmp_path / "out"
     assert main([str(f), "--out", str(out), "--workers", "2"]) == 3  # some runs failed
@@ -229,7 +233,11 @@ def test_failed_run_is_recorded_and_the_others_finish(tmp_path, capsys):
     rec = json.loads(fails[0].read_text())
     assert "NOWHERE" in rec["error"] and "\n" not in rec["error"] and rec["point"] == [["fleet.depot", "NOWHERE"]]
     done = list((out / "runs").glob("*.parquet"))
-    assert len(done) == 1 and read_run(done[0])[0]["point"] == [["fleet.depot", "ADL"]]
+    rec, trips = read_run(done[0])
+    assert len(done) == 1 and rec["point"] == [["fleet.depot", "ADL"]]
+    # both modes run inside the one run: same plan, same seed, one summary each
+    assert [s["mode"] for s in rec["summaries"]] == ["static", "dynamic"]
+    assert set(trips["mode"]) == {"static", "dynamic"} and (trips["run_id"] == rec["run_id"]).all()
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["failed"] == 1
 
 
