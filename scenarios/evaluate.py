@@ -4,7 +4,8 @@
         [--levels none,light,medium,heavy] [--seeds 3] [--start 07:00] [--window-min 30]
         [--headway-min 10] [--history-seeds 4] [--history-level LEVEL] [--ambient-c 0]
         [--no-signal-prior] [--ablate NAME[,NAME...]] [--plant MODEL]
-        [--history-ablate NAME[,NAME...]] [--history-plant MODEL] [--workers N] [--out DIR]
+        [--history-ablate NAME[,NAME...]] [--history-plant MODEL] [--ecp-loss-map MAP]
+        [--workers N] [--out DIR]
 
 Every run starts the lines' round trips every ``headway`` for ``window`` minutes in the
 morning peak, one fresh bus per trip, in the named background traffic, and records every
@@ -21,6 +22,11 @@ different conditions can share one ``runs/`` directory.
 ``--history-plant`` make the history runs the modes learn from a different day than the
 evaluated one (a changed day: another traffic level, driver, regeneration, passengers or
 truth); by default the history runs share the evaluated runs' conditions.
+
+``--ecp-loss-map measured`` gives the buses' on-line ECP the evaluated truth's loss map as a
+chassis dynamometer would measure it (:mod:`scenarios.loss_maps`; the paper's model had its
+own bus's measured map) instead of its default synthetic map; the runs are then named
+``...-measured_map`` and the trips and the table carry ``ecp_loss_map``.
 
 The baseline predicts E_trip(d) = E_consumed(d) + r (L - d) with r the mean kWh/km of the
 line's trips in this very evaluation: the best any constant rate could do, so the comparison
@@ -54,6 +60,7 @@ from scenarios.cli import EXIT_RUNS_FAILED, HelpFormatter, Progress, run_cli
 from scenarios.config import parse_hhmm
 from scenarios.cosim.engine import Engine, EngineSetup, line_route_cached
 from scenarios.live_traffic import LiveTraffic, line_edges_of, usual_bus_times_s, usual_speeds_mps
+from scenarios.loss_maps import ECP_LOSS_MAPS, ecp_loss_map
 from scenarios.modes import signal_prior_of
 from scenarios.outputs import preflight_output_dir
 from scenarios.plant import FleetDistributions, PassengerDemand, SensorParams, ablate, parse_ablations
@@ -121,12 +128,16 @@ class RunSpec:
     ablate: tuple[str, ...] = ()
     #: the truth: ``scenarios.plant.external.PLANT_MODELS``
     plant_model: str = "testbed"
+    #: the ECP's loss map: ``scenarios.loss_maps.ECP_LOSS_MAPS``
+    ecp_loss_map: str = "default"
 
     @property
     def condition(self) -> str:
-        """What differs from the default day, "" for none (``ablate-a+b``, ``mmpevem``)."""
+        """What differs from the default day, "" for none (``ablate-a+b``, ``mmpevem``,
+        ``measured_map``)."""
         parts = ([f"ablate-{'+'.join(self.ablate)}"] if self.ablate else []) + (
-            [self.plant_model] if self.plant_model != "testbed" else [])
+            [self.plant_model] if self.plant_model != "testbed" else []) + (
+            [f"{self.ecp_loss_map}_map"] if self.ecp_loss_map != "default" else [])
         return "-".join(parts)
 
     @property
@@ -159,6 +170,8 @@ def run_one(spec: RunSpec) -> dict:
     built = build_network(spec.network)
     off = ablate(spec.ablate, FleetDistributions(ambient_temperature_c=spec.ambient_temperature_c),
                  SensorParams(current_location="traction_inverter"), PassengerDemand())
+    params = ecp.BusParams(loss=ecp_loss_map(spec.ecp_loss_map, spec.plant_model, off.fleet,
+                                             off.braking))
     departures = [(t, line) for line in spec.lines
                   for t in np.arange(spec.start_s, spec.start_s + spec.window_s, spec.headway_s)]
     departures.sort()
@@ -169,7 +182,8 @@ def run_one(spec: RunSpec) -> dict:
                         probe_every_s=PROBE_EVERY_S, fleet=off.fleet, sensors=off.sensors,
                         passengers=off.passengers, braking=off.braking,
                         driver_accel_decel_mps2=off.driver_accel_decel_mps2,
-                        signals_green=off.signals_green, plant_model=spec.plant_model)
+                        signals_green=off.signals_green, plant_model=spec.plant_model,
+                        ecp_params=params)
     routes = {}
     with Engine(setup) as eng:
         for line in spec.lines:
@@ -184,7 +198,8 @@ def run_one(spec: RunSpec) -> dict:
             if k == len(departures) and not any(eng.on_trip(b) for b in range(setup.n_buses)):
                 break
         res = eng.result()
-    trips = res.trips.assign(teleports_run=res.teleports, collisions_run=res.collisions)
+    trips = res.trips.assign(teleports_run=res.teleports, collisions_run=res.collisions,
+                             ecp_loss_map=spec.ecp_loss_map)
     return dict(trips=trips, samples=res.samples, trace=res.trace, probe=res.probe,
                 points={ln: r.distance_m - r.distance_m[0] for ln, r in routes.items()})
 
@@ -223,6 +238,8 @@ def summarize(trips: pd.DataFrame) -> pd.DataFrame:
         row = dict(traffic=level, trips=len(g), seeds=g["seed"].nunique())
         if "plant_model" in g:  # the truth the trips were scored against
             row["plant_model"] = ",".join(sorted(set(g["plant_model"].astype(str))))
+        if "ecp_loss_map" in g:  # the ECP's loss map (--ecp-loss-map)
+            row["ecp_loss_map"] = ",".join(sorted(set(g["ecp_loss_map"].astype(str))))
         for basis in ("", "battery_"):
             for ev in EVALUATED:
                 # the paper's traction WAPE is the run's own column
@@ -497,6 +514,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the history runs' --ablate (default: the evaluated runs'); a changed day")
     ap.add_argument("--history-plant", default=None, metavar="MODEL",
                     help="the history runs' --plant (default: the evaluated runs'); a changed day")
+    ap.add_argument("--ecp-loss-map", default="default", metavar="MAP",
+                    help=f"the ECP's loss map: {', '.join(ECP_LOSS_MAPS)} (the evaluated truth's, "
+                         "as a chassis dynamometer measures it; scenarios.loss_maps)")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes")
     ap.add_argument("--out", type=Path, default=Path("out/evaluate"),
                     help="results directory (resumable: finished runs are kept)")
@@ -519,6 +539,9 @@ def run_specs(args: argparse.Namespace) -> list[RunSpec]:
         if not 0 < value <= hi:
             raise InputError(f"{flag}: expected a number in (0, {hi:g}], got {value:g}")
     start = _hhmm(args.start)
+    if args.ecp_loss_map not in ECP_LOSS_MAPS:
+        raise InputError(f"--ecp-loss-map: unknown loss map {args.ecp_loss_map!r} "
+                         f"(known: {', '.join(ECP_LOSS_MAPS)})")
     if not -50.0 <= args.ambient_c <= 60.0:
         raise InputError(f"--ambient-c: must be in [-50, 60], got {args.ambient_c:g}")
     preflight_output_dir(args.out, "--out", require_replaceable=False)
@@ -540,12 +563,12 @@ def run_specs(args: argparse.Namespace) -> list[RunSpec]:
                        else _parsed("--history-ablate", args.history_ablate))
     window = (start, args.window_min * 60, args.headway_min * 60, args.out)
     specs = [RunSpec(args.network, lines, lv, s, *window, ambient_temperature_c=args.ambient_c,
-                     ablate=ablated, plant_model=plant)
+                     ablate=ablated, plant_model=plant, ecp_loss_map=args.ecp_loss_map)
              for lv in levels for s in range(1, args.seeds + 1)]
     history_levels = [args.history_level] if args.history_level else levels
     specs += [RunSpec(args.network, lines, lv, 100 + s, *window, history=True,
                       ambient_temperature_c=args.ambient_c, ablate=history_ablated,
-                      plant_model=history_plant)
+                      plant_model=history_plant, ecp_loss_map=args.ecp_loss_map)
               for lv in history_levels for s in range(1, args.history_seeds + 1)]
     return specs
 
