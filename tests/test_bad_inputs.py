@@ -146,6 +146,8 @@ CLI = {
     "evaluate --start 7h": ("scenarios.evaluate", ["--start", "7h", "--out", "{d}/eo"], 2, "--start", False),
     "evaluate --levels jam": ("scenarios.evaluate", ["--levels", "jam", "--out", "{d}/eo"], 2, "--levels", False),
     "evaluate --seeds 0": ("scenarios.evaluate", ["--seeds", "0", "--out", "{d}/eo"], 2, "--seeds", False),
+    "evaluate --ecp-loss-map dyno": ("scenarios.evaluate", ["--ecp-loss-map", "dyno", "--out", "{d}/eo"], 2,
+                                     "--ecp-loss-map: unknown loss map 'dyno'", False),
     "evaluate --window-min 0": ("scenarios.evaluate", ["--window-min", "0", "--out", "{d}/eo"], 2,
                                 "--window-min", False),
     "evaluate --ambient-c 99": ("scenarios.evaluate", ["--ambient-c", "99", "--out", "{d}/eo"], 2,

@@ -66,6 +66,7 @@ def test_evaluate_against_sumos_mmpevem_truth(tmp_path, capsys):
     (["--lines", "X9"], "--lines: line 'X9' not in network 'adlershof'"),
     (["--network", "atlantis"], "atlantis"),
     (["--start", "7h"], "--start: expected HH:MM"),
+    (["--ecp-loss-map", "dyno"], "--ecp-loss-map: unknown loss map 'dyno' (known: default, measured)"),
 ])
 def test_bad_arguments(argv, message, tmp_path, capsys):
     assert main(argv + ["--out", str(tmp_path)]) == 2
