@@ -257,9 +257,9 @@ def measured_loss_map(plant_model: str, fleet: FleetDistributions = FleetDistrib
     if plant_model not in PLANT_MODELS:
         raise InputError(f"measured_loss_map.plant_model: must be one of {', '.join(PLANT_MODELS)}, "
                          f"got {plant_model!r}")
-    v, f = SPEED_GRID_MPS, FORCE_GRID_N
+    v, f = SPEED_GRID_MPS.copy(), FORCE_GRID_N.copy()
     if plant_model == "testbed":
-        return LossMap(v.copy(), f.copy(), testbed_loss_w(v, f, fleet, braking))
+        return LossMap(v, f, testbed_loss_w(v, f, fleet, braking))
     params = vtype_params(bus_vtype_xml(plant_model))
     loss = ((lambda vv, ff: mmpevem_loss_w(vv, ff, MmpevemDrive.from_vtype(params)))
             if plant_model == "mmpevem"

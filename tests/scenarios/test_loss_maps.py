@@ -85,7 +85,8 @@ def test_the_mmpevem_map_is_the_vtypes_table_at_motor_speed_and_torque(mmpevem):
 def test_the_energy_models_map_is_its_two_efficiencies():
     params = vtype_params(bus_vtype_xml("sumo_energy"))
     drive = EnergyModelDrive.from_vtype(params)
-    assert (drive.propulsion_efficiency, drive.recuperation_efficiency, drive.constant_power_w) == (0.9, 0.8, 0.0)
+    assert (drive.propulsion_efficiency, drive.recuperation_efficiency,
+            drive.constant_power_w) == (0.9, 0.8, 0.0)
     lm = measured_loss_map("sumo_energy")
     assert lm(10.0, 5000.0) == pytest.approx((1 / 0.9 - 1) * 50e3)
     assert lm(10.0, -20e3) == pytest.approx((1 - 0.8) * 200e3)
