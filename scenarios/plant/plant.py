@@ -16,6 +16,10 @@ Power is evaluated at the step's mean speed ``v - a dt / 2``: SUMO (Euler update
 the end-of-step speed ``v`` and ``a = (v - v_prev) / dt``; the mean speed makes the kinetic
 energy over a step exact.
 
+The per-step physics of the whole fleet is one compiled call
+(:func:`scenarios.plant._kernels.fleet_step`), bit-equal to the numpy statement of the
+modules above (kept as :class:`scenarios.plant.reference.NumpyPlant`).
+
 Doors at a stop: after :meth:`Plant.at_stop` the plant runs the stop's door cycle itself
 (doors closed for ``door_open_delay_s``, open for the passenger exchange, closed for
 ``door_close_s`` before the bus pulls away); kneeling only while the doors are open. Without
@@ -31,14 +35,14 @@ import pandas as pd
 
 from ecp.errors import InputError
 
+from . import _kernels as k
 from ._validate import check_number
-from .battery import BatteryParams, battery_step
-from .cabin import cabin_step
+from .battery import BatteryParams
+from .cabin import CabinParams
 from .fleet import TrueBus
-from .powertrain import Braking, Powertrain, air_density_kgpm3, road_load_n, traction_power
+from .powertrain import Braking, Powertrain, air_density_kgpm3
 from .passengers import PassengerDemand, StopExchange, exchange
-from .sensors import (NoiseStreams, SensorParams, ecas_raw_weight_kg, gps_fix,
-                      measured_speed_mps, process_ecas_weight)
+from .sensors import NoiseStreams, SensorParams, ecas_raw_weight_kg
 
 XyToLonLat = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
@@ -152,6 +156,39 @@ def _per_bus(name: str, value, n: int, low: float, high: float) -> np.ndarray:
     return arr
 
 
+def _fleet_constants(braking: Braking, cabin: CabinParams, battery: BatteryParams,
+                     sensors: SensorParams) -> np.ndarray:
+    """The fleet-wide constants of :func:`~scenarios.plant._kernels.fleet_step` (entries
+    ``F_*``); differences are formed as the numpy statement forms them on every call."""
+    b, c, p = braking, cabin, sensors
+    values = {
+        k.F_BLEND_START: b.blend_start_mps2, k.F_BLEND_RANGE: b.blend_full_mps2 - b.blend_start_mps2,
+        k.F_HARD_LOSS: 1.0 - b.hard_brake_electric_share, k.F_FADE_LOW: b.regen_fade_low_mps,
+        k.F_FADE_RANGE: b.regen_fade_high_mps - b.regen_fade_low_mps,
+        k.F_LIMITS: float(b.electric_limits),
+        k.F_FRESH_AIR: c.fresh_air_kg_per_s, k.F_DOOR_AIR: c.door_air_kg_per_s,
+        k.F_PAX_HEAT: c.passenger_heat_w, k.F_UA: c.conductance_w_per_k,
+        k.F_HEAT_CAP_J: c.heat_capacity_j_per_k, k.F_HEAT_SET: c.heat_set_c,
+        k.F_COOL_SET: c.cool_set_c, k.F_CTRL_TIME: c.control_time_s,
+        k.F_HEATING_W: c.heating_capacity_w, k.F_COOLING_W: c.cooling_capacity_w,
+        k.F_COP_COOL: c.cop_cool,
+        k.F_CELLS: battery.series_cells, k.F_R_TEMP: battery._curve[2],
+        k.F_LOW_GAIN: battery.low_soc_resistance_gain, k.F_LOW_THR: battery.low_soc_threshold,
+        k.F_MAX_DIS: battery.max_discharge_power_w, k.F_MAX_CHG: battery.max_charge_power_w,
+        k.F_CV_RANGE: 1.0 - battery.cv_start_soc, k.F_CAPACITY_AS: battery.capacity_as,
+        k.F_STANDSTILL: p.standstill_speed_mps, k.F_PEDAL: p.pedal_threshold_w,
+        k.F_ECAS_GAIN: p.ecas_accel_gain_per_mps2, k.F_KNEEL_FRAC: p.ecas_kneel_fraction,
+        k.F_ECAS_NOISE: p.ecas_noise_fraction, k.F_GPS_STD: p.gps_std_m,
+        k.F_GPS_P: p.gps_outlier_probability, k.F_GPS_OUT_STD: p.gps_outlier_std_m,
+        k.F_SPEED_STD: p.speed_noise_std_mps, k.F_VOLT_STD: p.voltage_noise_std_v,
+        k.F_CURR_STD: p.current_noise_std_a, k.F_AT_BATTERY: float(p.current_location == "battery")}
+    assert sorted(values) == list(range(k.N_FLEET))
+    out = np.empty(k.N_FLEET)
+    for key, value in values.items():
+        out[key] = value
+    return out
+
+
 class Plant:
     """All true buses of a scenario, stepped together.
 
@@ -193,8 +230,6 @@ class Plant:
         self._rho = air_density_kgpm3(self._ambient_c)
         wind, towards = col("wind_speed_mps"), col("wind_from_rad")
         self._wind_xy = np.column_stack([wind * np.cos(towards), wind * np.sin(towards)])
-        self._heading_xy = np.zeros((n, 2))  # unit vector of the last motion; 0: not moved yet
-        self._last_xy: np.ndarray | None = None
         self._aux_base_w, self._hvac_scale = col("aux_base_w"), col("hvac_scale")
         self._cabin_c = self._cabin.initial_temperature_c(self._ambient_c)
         self._bias, self._kneels = col("ecas_bias_fraction"), np.array([b.kneels for b in buses])
@@ -217,6 +252,57 @@ class Plant:
         self._time_s = 0.0
         self._stop_log: list[dict] = []
         self._departure_log: list[dict] = []
+        self._pack()
+
+    def _pack(self) -> None:
+        """The packed arrays of :func:`~scenarios.plant._kernels.fleet_step` (its dispatch costs
+        per argument): per-bus constants, fleet constants, the OCV curve, and the state, whose
+        rows the state attributes become (at_stop and start_trip write through them)."""
+        n, pt = self.n_buses, self._pt
+        bus = np.empty((k.N_BUS_ROWS, n))
+        rows = {k.B_ROLL: self._c_r, k.B_ROLL_SPEED: self._v_cr,
+                k.B_AERO: 0.5 * self._rho * self._cda,  # the left-to-right product of road_load_n
+                k.B_WIND_X: self._wind_xy[:, 0], k.B_WIND_Y: self._wind_xy[:, 1],
+                k.B_AMBIENT: self._ambient_c, k.B_AUX_BASE: self._aux_base_w,
+                k.B_HVAC_SCALE: self._hvac_scale,
+                k.B_COP_HEAT: self._cabin.heating_cop(self._ambient_c),  # a constant of the bus
+                k.B_ECAS_BIAS: self._bias, k.B_KNEELS: self._kneels,
+                k.B_SPEED_SCALE: self._speed_scale, k.B_OFFSET: self._offset_a,
+                k.B_INERTIA: pt.rotating_inertia_kg, k.B_RADIUS: pt.wheel_radius_m,
+                k.B_RATIO: pt.gear_ratio, k.B_GEAR_EFF: pt.gear_efficiency,
+                k.B_DRAG_SHAFT: pt.gear_drag_nm / pt.gear_ratio,
+                k.B_RATIO_EFF: pt.gear_ratio * pt.gear_efficiency,
+                k.B_T_PEAK: pt.motor_peak_torque_nm, k.B_P_PEAK: pt.motor_peak_power_w,
+                k.B_T_REGEN: pt.regen_peak_torque_nm, k.B_P_REGEN: pt.regen_limit_w,
+                k.B_BASE_SPEED: pt.base_speed_radps,
+                k.B_COPPER: pt.copper_fraction + pt.inverter_conduction_fraction,
+                k.B_FW2: 2.0 * pt.field_weakening_current, k.B_HYST: pt.hysteresis_fraction,
+                k.B_EDDY: pt.eddy_fraction, k.B_FRICTION: pt.friction_fraction,
+                k.B_SWITCHING: pt.inverter_switching_fraction, k.B_INV_STANDBY: pt.inverter_standby_w}
+        assert sorted(rows) == list(range(k.N_BUS_ROWS))
+        for row, value in rows.items():
+            bus[row] = value
+        self._bus_k = bus
+        self._fleet_k = _fleet_constants(self.braking, self._cabin, self.battery, self.sensors)
+        grid, volts, _ = self.battery._curve
+        slopes = np.zeros(grid.size)
+        slopes[:-1] = (volts[1:] - volts[:-1]) / (grid[1:] - grid[:-1])  # as np.interp's
+        self._curve_k = np.ascontiguousarray([grid, volts, slopes])
+        state = np.empty((k.N_STATE, n))
+        for row, value in ((k.S_SOC, self._soc), (k.S_MASS, self._mass_kg), (k.S_CABIN, self._cabin_c),
+                           (k.S_ECAS_HELD, self._ecas_held), (k.S_ENERGY, self._energy_j),
+                           (k.S_LOSS, self._loss_j), (k.S_HEAD_X, 0.0), (k.S_HEAD_Y, 0.0),
+                           (k.S_LAST_X, 0.0), (k.S_LAST_Y, 0.0), (k.S_STOP_T0, self._stop_t0),
+                           (k.S_DOORS_FROM, self._doors_from_s), (k.S_DOORS_TO, self._doors_to_s)):
+            state[row] = value
+        self._state = state
+        (self._soc, self._mass_kg, self._cabin_c, self._ecas_held, self._energy_j, self._loss_j,
+         self._stop_t0, self._doors_from_s, self._doors_to_s) = (
+            state[r] for r in (k.S_SOC, k.S_MASS, k.S_CABIN, k.S_ECAS_HELD, k.S_ENERGY, k.S_LOSS,
+                               k.S_STOP_T0, k.S_DOORS_FROM, k.S_DOORS_TO))
+        self._has_last = False  # no position seen yet: no heading, no wind component
+        self._trig = np.empty((3, n))
+        self._no_charger, self._all_on = np.zeros(n), np.zeros(n, dtype=bool)
 
     # --- read-only views ----------------------------------------------------------------
     @property
@@ -257,103 +343,70 @@ class Plant:
         n = self.n_buses
         if st.speed_mps.size != n:
             raise InputError(f"Plant.step.sumo_state: has {st.speed_mps.size} buses, the plant has {n}")
+        charger, off = self._step_inputs(charger_power_w, aux_off, standby_w)
+        t_new = self._time_s + dt_s
+        trig = self._trig  # in numpy: its SIMD tan and arctan are not the C library's
+        np.radians(st.slope_deg, out=trig[0])
+        np.tan(trig[0], out=trig[0])
+        np.arctan(trig[0], out=trig[0])
+        np.cos(trig[0], out=trig[1])
+        np.sin(trig[0], out=trig[2])
+        status, out, flags = k.fleet_step(
+            self._bus_k, self._fleet_k, self._curve_k, self._state, self._passengers, st.speed_mps,
+            st.accel_mps2, st.x_m, st.y_m, trig, charger, st.at_stop, st.doors_open, off,
+            self._noise.next_row(), float(dt_s), t_new, float(standby_w), self._has_last)
+        self._has_last = True
+        if status == k.BAD_POWER:
+            raise InputError("battery_step.power_w: contains NaN or infinite values")
+        if status == k.BAD_SOC:
+            raise InputError("battery_step.soc: must be finite and in [0, 1]")
+        self._time_s = t_new
+        return self._signals(st, out, flags), self._truth(out, flags, charger)
+
+    def _step_inputs(self, charger_power_w, aux_off, standby_w) -> tuple[np.ndarray, np.ndarray]:
+        """The checked charger power [W] and auxiliaries-off flags of a step (arrays (n,))."""
+        n = self.n_buses
         if charger_power_w is None:
-            charger = np.zeros(n)
+            charger = self._no_charger
         else:
             charger = np.asarray(charger_power_w, dtype=float)
             if charger.shape != (n,) or not np.isfinite(charger).all() or (charger < 0).any():
                 raise InputError(f"Plant.step.charger_power_w: needs {n} finite values >= 0")
-        p, noise = self.sensors, self._noise.next()
-        a = st.accel_mps2
-        v_mean = np.maximum(st.speed_mps - 0.5 * a * dt_s, 0.0)
-        grade = np.tan(np.radians(st.slope_deg))
-        road = road_load_n(v_mean, self._mass_kg, grade, rolling_coef=self._c_r,
-                           rolling_speed_mps=self._v_cr, drag_area_m2=self._cda,
-                           air_density=self._rho, head_wind_mps=self._head_wind(st))
-        tr = traction_power(a, v_mean, self._mass_kg, road, self._pt, self.braking)
-        p_trac, friction, force = tr.dc_power_w, tr.friction_brake_w, tr.wheel_force_n
-        t_new = self._time_s + dt_s
-        standstill = st.speed_mps < p.standstill_speed_mps
-        doors = self._doors(st, standstill, t_new)
-        off = None
-        if aux_off is not None:
-            off = np.asarray(aux_off, dtype=bool)
-            if off.shape != (n,):
-                raise InputError(f"Plant.step.aux_off: needs {n} booleans")
-            check_number("Plant.step", "standby_w", standby_w, low=0)
-        self._cabin_c, aux_w = cabin_step(self._cabin, self._cabin_c, self._ambient_c,
-                                          self._passengers, doors, dt_s, self._hvac_scale,
-                                          None if off is None else ~off)
-        aux_w = aux_w + (self._aux_base_w if off is None
-                         else np.where(off, np.minimum(standby_w, self._aux_base_w), self._aux_base_w))
-        request = p_trac + aux_w - charger
-        bat = battery_step(self.battery, self._soc, request, dt_s)
-        # Regeneration the pack refuses (full or cold) goes to the friction brakes too.
-        refused = np.where(bat.power_limited & (request < 0),
-                           np.minimum(bat.power_w - request, np.maximum(-p_trac, 0.0)), 0.0)
-        p_trac = p_trac + refused
-        friction = friction + refused
-        self._soc = bat.soc
-        step_e = bat.power_w * dt_s
-        self._energy_j = self._energy_j + step_e
-        self._loss_j = self._loss_j + bat.internal_loss_w * dt_s
-        self._time_s = t_new
+        if aux_off is None:
+            return charger, self._all_on
+        off = np.asarray(aux_off, dtype=bool)
+        if off.shape != (n,):
+            raise InputError(f"Plant.step.aux_off: needs {n} booleans")
+        check_number("Plant.step", "standby_w", standby_w, low=0)
+        return charger, off
 
-        wheel_w = force * v_mean
-        pedal = wheel_w > p.pedal_threshold_w
-        kneeling = self._kneels & doors & standstill
-        raw = ecas_raw_weight_kg(self._mass_kg, a, kneeling, self._bias, noise, p)
-        self._ecas_held = process_ecas_weight(raw, self._ecas_held, standstill, kneeling, pedal)
-        gx, gy, outlier = gps_fix(st.x_m, st.y_m, noise, p)
-        lon, lat = self._to_lonlat(gx, gy)
+    def _signals(self, st: SumoState, out: np.ndarray, flags: np.ndarray) -> EcpInputs:
+        """The ECP's inputs from the kernel's outputs (rows of ``out`` and ``flags``)."""
+        lon, lat = self._to_lonlat(out[k.O_GPS_X], out[k.O_GPS_Y])
         lon, lat = np.asarray(lon, dtype=float), np.asarray(lat, dtype=float)
+        n = self.n_buses
         if lon.shape != (n,) or lat.shape != (n,):
             raise InputError(f"Plant.xy_to_lonlat: returned shapes {lon.shape}, {lat.shape}, expected ({n},)")
-        sensed_i = bat.current_a if p.current_location == "battery" \
-            else p_trac / bat.terminal_voltage_v
-        ecp = EcpInputs(
-            time_s=self._time_s, gps_lon_deg=lon, gps_lat_deg=lat,
-            speed_mps=measured_speed_mps(st.speed_mps, self._speed_scale, noise, p),
-            ecas_weight_kg=raw, ecas_processed_weight_kg=self._ecas_held.copy(),
-            hv_voltage_v=bat.terminal_voltage_v + p.voltage_noise_std_v * noise["voltage"],
-            hv_current_a=sensed_i + self._offset_a + p.current_noise_std_a * noise["current"],
-            standstill=standstill, kneeling=kneeling, accelerator_pressed=pedal)
-        truth = PlantTruth(
-            time_s=self._time_s, hv_power_w=bat.power_w, hv_voltage_v=bat.terminal_voltage_v,
-            hv_current_a=bat.current_a, ocv_v=bat.ocv_v, traction_power_w=p_trac,
-            wheel_force_n=force, aux_power_w=aux_w, charger_power_w=charger,
-            friction_brake_power_w=friction, mass_kg=self._mass_kg.copy(),
-            passengers=self._passengers.copy(), soc=self._soc.copy(), step_energy_j=step_e,
-            energy_j=self._energy_j.copy(), battery_loss_j=self._loss_j.copy(),
-            gps_outlier=outlier, gps_error_m=np.hypot(gx - st.x_m, gy - st.y_m),
-            battery_power_limited=bat.power_limited, over_motor_power=tr.over_torque,
-            cabin_temperature_c=self._cabin_c.copy(), doors_open=doors)
-        return ecp, truth
+        return EcpInputs(
+            time_s=self._time_s, gps_lon_deg=lon, gps_lat_deg=lat, speed_mps=out[k.O_SPEED],
+            ecas_weight_kg=out[k.O_ECAS_RAW], ecas_processed_weight_kg=out[k.O_ECAS_HELD],
+            hv_voltage_v=out[k.O_HV_V_SENSED], hv_current_a=out[k.O_HV_I_SENSED],
+            standstill=flags[k.OB_STANDSTILL], kneeling=flags[k.OB_KNEELING],
+            accelerator_pressed=flags[k.OB_PEDAL])
 
-    def _head_wind(self, st: SumoState) -> np.ndarray:
-        """Head-wind component along each bus's direction of travel [m/s] (< 0: tail wind).
-
-        The direction is that of the last position change of more than 0.5 m (SUMO reports
-        positions, not headings); a bus that has not moved yet feels no wind component.
-        """
-        xy = np.column_stack([st.x_m, st.y_m])
-        if self._last_xy is not None:
-            d = xy - self._last_xy
-            dist = np.hypot(d[:, 0], d[:, 1])
-            moved = (dist > 0.5) & (dist < 200.0)  # a jump: a new trip placed elsewhere
-            self._heading_xy[moved] = d[moved] / dist[moved, None]
-            self._last_xy = np.where((dist > 0.5)[:, None], xy, self._last_xy)
-        else:
-            self._last_xy = xy
-        return -np.sum(self._heading_xy * self._wind_xy, axis=1)
-
-    def _doors(self, st: SumoState, standstill: np.ndarray, t_new: float) -> np.ndarray:
-        """Doors open in this step: the plant's door cycle of the stop, else SUMO's flag."""
-        in_cycle = np.isfinite(self._stop_t0) & st.at_stop
-        since = t_new - np.where(in_cycle, self._stop_t0, 0.0)
-        cycle_open = (since > self._doors_from_s) & (since <= self._doors_to_s)
-        self._stop_t0[~st.at_stop] = np.nan  # the bus left: the cycle is over
-        return np.where(in_cycle, cycle_open, st.doors_open & st.at_stop) & standstill
+    def _truth(self, out: np.ndarray, flags: np.ndarray, charger: np.ndarray) -> PlantTruth:
+        """The step's true values from the kernel's outputs (rows of ``out`` and ``flags``)."""
+        return PlantTruth(
+            time_s=self._time_s, hv_power_w=out[k.O_POWER], hv_voltage_v=out[k.O_VOLTAGE],
+            hv_current_a=out[k.O_CURRENT], ocv_v=out[k.O_OCV], traction_power_w=out[k.O_TRACTION],
+            wheel_force_n=out[k.O_FORCE], aux_power_w=out[k.O_AUX],
+            charger_power_w=charger if charger is not self._no_charger else np.zeros(self.n_buses),
+            friction_brake_power_w=out[k.O_FRICTION], mass_kg=out[k.O_MASS],
+            passengers=self._passengers.copy(), soc=out[k.O_SOC], step_energy_j=out[k.O_STEP_E],
+            energy_j=out[k.O_ENERGY], battery_loss_j=out[k.O_LOSS],
+            gps_outlier=flags[k.OB_OUTLIER], gps_error_m=out[k.O_GPS_ERROR],
+            battery_power_limited=flags[k.OB_LIMITED], over_motor_power=flags[k.OB_OVER],
+            cabin_temperature_c=out[k.O_CABIN], doors_open=flags[k.OB_DOORS])
 
     # --- trips --------------------------------------------------------------------------
     def start_trip(self, bus_index: int, time_s: float | None = None,

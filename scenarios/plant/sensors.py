@@ -101,6 +101,12 @@ class NoiseStreams:
 
     def next(self) -> dict[str, np.ndarray]:
         """One step of noise: channel name -> array (n_buses,)."""
+        row = self.next_row()
+        return {name: row[:, j] for j, name in enumerate(NOISE_CHANNELS)}
+
+    def next_row(self) -> np.ndarray:
+        """One step of noise as a view (n_buses, channels), columns in ``NOISE_CHANNELS``
+        order; valid until the next call refills the block."""
         if self._pos == self._block:
             shape = (self._block, len(NOISE_CHANNELS))
             for k, rng in enumerate(self._rngs):
@@ -110,7 +116,7 @@ class NoiseStreams:
             self._pos = 0
         row = self._buf[:, self._pos, :]
         self._pos += 1
-        return {name: row[:, j] for j, name in enumerate(NOISE_CHANNELS)}
+        return row
 
 
 def gps_fix(x_m, y_m, noise: Mapping[str, np.ndarray], p: SensorParams):

@@ -12,8 +12,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from scenarios.plant import (IDEAL_BRAKING, CabinParams, FleetDistributions, Plant, SensorParams,
-                             SumoState, draw_fleet)
+from scenarios.plant import (IDEAL_BRAKING, CabinParams, FleetDistributions, Plant, PlantTruth,
+                             SensorParams, SumoState, draw_fleet)
 from scenarios.plant.reference import NumpyPlant
 
 N_BUSES, N_STEPS = 40, 300
@@ -145,3 +145,16 @@ def test_the_profile_exercises_every_regime():
     assert (soc == 0.0).any() and (soc == 1.0).any()
     ecp = [e for e, _ in runs]
     assert np.stack([e.kneeling for e in ecp]).any() and np.stack([e.standstill for e in ecp]).any()
+
+
+def test_the_comparison_sees_one_ulp_and_a_flipped_flag():
+    # the oracle is only as good as its comparison: one ulp or one boolean must show
+    truth = lambda: dataclasses.replace(  # noqa: E731
+        PlantTruth(time_s=0.0, **{f.name: np.zeros(3) for f in dataclasses.fields(PlantTruth)
+                                  if f.name != "time_s"}), gps_outlier=np.zeros(3, dtype=bool))
+    a, b, c = truth(), truth(), truth()
+    b.hv_power_w[1] = np.nextafter(0.0, 1.0)
+    c.gps_outlier[2] = True
+    assert differences([(a, a)], [(a, b)])[0] == [(0, "hv_power_w")]
+    assert differences([(a, a)], [(a, c)])[0] == [(0, "gps_outlier")]
+    assert differences([(a, a)], [(a, a)]) == ([], 0.0)
