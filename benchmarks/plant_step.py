@@ -1,13 +1,17 @@
-"""Speed of Plant.step (all buses vectorised) against a per-bus Python loop, same run.
+"""Speed of Plant.step (the fleet's compiled step) against the numpy fleet step it replaced
+and against per-bus Python loops, same run.
 
-Prints JSON: median microseconds per step for 20 and 100 buses of
-* ``vectorised``: one ``Plant.step`` for the whole fleet;
+Prints JSON: median microseconds per step for each fleet size (24 and 200 buses by default) of
+* ``vectorised``: one ``Plant.step`` for the whole fleet (one compiled call, issue 15 part 1);
+* ``numpy_step``: the numpy fleet step it replaced, ``scenarios.plant.reference.NumpyPlant``,
+  timed step by step interleaved with ``vectorised`` so that both see the same machine load;
 * ``per_bus_loop``: the same work as one single-bus ``Plant.step`` per bus in a Python loop;
 * ``reference_loop``: the physics-only scalar loop ``scenarios.plant.reference.reference_step``;
-and the ratios loop / vectorised. GPS conversion through pyproj (UTM 33N -> WGS84), as a net
-projection would be.
+and the ratios against ``vectorised``. GPS conversion through pyproj (UTM 33N -> WGS84), as a
+net projection would be; ``vectorised_linear_projection_us`` is the step with a linear
+stand-in instead, the plant's own cost.
 
-Run: ``python benchmarks/plant_step.py [--steps 400]``.
+Run: ``python benchmarks/plant_step.py [--steps 400] [--buses 24 200]``.
 """
 from __future__ import annotations
 
@@ -23,7 +27,7 @@ from pyproj import Transformer
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from scenarios.plant import Plant, SumoState, draw_fleet  # noqa: E402
-from scenarios.plant.reference import reference_step  # noqa: E402
+from scenarios.plant.reference import NumpyPlant, reference_step  # noqa: E402
 
 _TO_LONLAT = Transformer.from_crs("EPSG:32633", "EPSG:4326", always_xy=True)
 
@@ -42,6 +46,25 @@ def states(n, steps, seed=0):
         out.append(SumoState(v, rng.uniform(-1.5, 1.0, n), rng.uniform(-2, 2, n),
                              rng.uniform(0, 5000, n), rng.uniform(0, 5000, n), stop, stop))
     return out
+
+
+def linear_lonlat(x, y):
+    """A local equirectangular projection: the plant's cost without pyproj's."""
+    return 13.5 + x / 67_900.0, 52.4 + y / 110_574.0
+
+
+def interleaved_us(fn_a, fn_b, items) -> tuple[float, float]:
+    """Median microseconds of ``fn_a`` and ``fn_b``, timed alternately on each item."""
+    ta, tb = [], []
+    for item in items:
+        t0 = time.perf_counter()
+        fn_a(item)
+        t1 = time.perf_counter()
+        fn_b(item)
+        t2 = time.perf_counter()
+        ta.append(t1 - t0)
+        tb.append(t2 - t1)
+    return float(np.median(ta) * 1e6), float(np.median(tb) * 1e6)
 
 
 def split(state: SumoState, k: int) -> SumoState:
@@ -66,6 +89,10 @@ def bench(n: int, steps: int) -> dict:
     # The mean includes the per-bus noise-block refills (one Python loop every 256 steps).
     means: dict = {}
     vec = median_us(lambda s: plant.step(1.0, s), sts, means, "vectorised_mean_us")
+    new, old = Plant(buses, xy_to_lonlat, initial_passengers=30), NumpyPlant(buses, xy_to_lonlat, initial_passengers=30)
+    vec_again, numpy_step = interleaved_us(lambda s: new.step(1.0, s), lambda s: old.step(1.0, s), sts)
+    linear = Plant(buses, linear_lonlat, initial_passengers=30)
+    vec_linear = median_us(lambda s: linear.step(1.0, s), sts)
 
     singles = [Plant([b], xy_to_lonlat, initial_passengers=30) for b in buses]
     per_bus_states = [[split(s, k) for k in range(n)] for s in sts]  # split outside the timing
@@ -80,6 +107,9 @@ def bench(n: int, steps: int) -> dict:
     ref = median_us(lambda s: reference_step(buses, soc, mass, s.speed_mps, s.accel_mps2,
                                              s.slope_deg, 1.0, aux), sts)
     return {"n_buses": n, "steps": steps, "vectorised_us": round(vec, 1),
+            "vectorised_interleaved_us": round(vec_again, 1), "numpy_step_us": round(numpy_step, 1),
+            "numpy_step_ratio": round(numpy_step / vec_again, 2),
+            "vectorised_linear_projection_us": round(vec_linear, 1),
             "per_bus_loop_us": round(per_bus, 1), "reference_loop_us": round(ref, 1),
             "per_bus_loop_ratio": round(per_bus / vec, 2),
             "reference_loop_ratio": round(ref / vec, 2),
@@ -89,8 +119,9 @@ def bench(n: int, steps: int) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=400)
+    ap.add_argument("--buses", type=int, nargs="+", default=[24, 200])
     args = ap.parse_args()
-    print(json.dumps({"benchmark": "plant_step", "results": [bench(n, args.steps) for n in (20, 100)]},
+    print(json.dumps({"benchmark": "plant_step", "results": [bench(n, args.steps) for n in args.buses]},
                      indent=2))
 
 

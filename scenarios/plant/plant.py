@@ -361,7 +361,7 @@ class Plant:
         if status == k.BAD_SOC:
             raise InputError("battery_step.soc: must be finite and in [0, 1]")
         self._time_s = t_new
-        return self._signals(st, out, flags), self._truth(out, flags, charger)
+        return self._outputs(out, flags, charger)
 
     def _step_inputs(self, charger_power_w, aux_off, standby_w) -> tuple[np.ndarray, np.ndarray]:
         """The checked charger power [W] and auxiliaries-off flags of a step (arrays (n,))."""
@@ -380,33 +380,35 @@ class Plant:
         check_number("Plant.step", "standby_w", standby_w, low=0)
         return charger, off
 
-    def _signals(self, st: SumoState, out: np.ndarray, flags: np.ndarray) -> EcpInputs:
-        """The ECP's inputs from the kernel's outputs (rows of ``out`` and ``flags``)."""
-        lon, lat = self._to_lonlat(out[k.O_GPS_X], out[k.O_GPS_Y])
-        lon, lat = np.asarray(lon, dtype=float), np.asarray(lat, dtype=float)
+    def _outputs(self, out: np.ndarray, flags: np.ndarray, charger: np.ndarray) -> tuple[EcpInputs, PlantTruth]:
+        """The step's ECP inputs and true values from the kernel's output rows.
+
+        The rows are unpacked in one go, in the order of the ``O_*`` and ``OB_*`` constants
+        (cheaper than two dozen index look-ups); the bit-equality test catches a misorder.
+        """
+        (gps_x, gps_y, speed, ecas_raw, ecas_held, hv_v_sensed, hv_i_sensed, power, voltage,
+         current, ocv, traction, force, aux, friction, mass, soc, step_e, energy, loss, gps_error,
+         cabin, _request, _v_mean) = out
+        standstill, kneeling, pedal, outlier, limited, over, doors = flags
         n = self.n_buses
+        lon, lat = self._to_lonlat(gps_x, gps_y)
+        lon, lat = np.asarray(lon, dtype=float), np.asarray(lat, dtype=float)
         if lon.shape != (n,) or lat.shape != (n,):
             raise InputError(f"Plant.xy_to_lonlat: returned shapes {lon.shape}, {lat.shape}, expected ({n},)")
-        return EcpInputs(
-            time_s=self._time_s, gps_lon_deg=lon, gps_lat_deg=lat, speed_mps=out[k.O_SPEED],
-            ecas_weight_kg=out[k.O_ECAS_RAW], ecas_processed_weight_kg=out[k.O_ECAS_HELD],
-            hv_voltage_v=out[k.O_HV_V_SENSED], hv_current_a=out[k.O_HV_I_SENSED],
-            standstill=flags[k.OB_STANDSTILL], kneeling=flags[k.OB_KNEELING],
-            accelerator_pressed=flags[k.OB_PEDAL])
-
-    def _truth(self, out: np.ndarray, flags: np.ndarray, charger: np.ndarray) -> PlantTruth:
-        """The step's true values from the kernel's outputs (rows of ``out`` and ``flags``)."""
-        return PlantTruth(
-            time_s=self._time_s, hv_power_w=out[k.O_POWER], hv_voltage_v=out[k.O_VOLTAGE],
-            hv_current_a=out[k.O_CURRENT], ocv_v=out[k.O_OCV], traction_power_w=out[k.O_TRACTION],
-            wheel_force_n=out[k.O_FORCE], aux_power_w=out[k.O_AUX],
-            charger_power_w=charger if charger is not self._no_charger else np.zeros(self.n_buses),
-            friction_brake_power_w=out[k.O_FRICTION], mass_kg=out[k.O_MASS],
-            passengers=self._passengers.copy(), soc=out[k.O_SOC], step_energy_j=out[k.O_STEP_E],
-            energy_j=out[k.O_ENERGY], battery_loss_j=out[k.O_LOSS],
-            gps_outlier=flags[k.OB_OUTLIER], gps_error_m=out[k.O_GPS_ERROR],
-            battery_power_limited=flags[k.OB_LIMITED], over_motor_power=flags[k.OB_OVER],
-            cabin_temperature_c=out[k.O_CABIN], doors_open=flags[k.OB_DOORS])
+        t = self._time_s
+        ecp = EcpInputs(
+            time_s=t, gps_lon_deg=lon, gps_lat_deg=lat, speed_mps=speed, ecas_weight_kg=ecas_raw,
+            ecas_processed_weight_kg=ecas_held, hv_voltage_v=hv_v_sensed, hv_current_a=hv_i_sensed,
+            standstill=standstill, kneeling=kneeling, accelerator_pressed=pedal)
+        truth = PlantTruth(
+            time_s=t, hv_power_w=power, hv_voltage_v=voltage, hv_current_a=current, ocv_v=ocv,
+            traction_power_w=traction, wheel_force_n=force, aux_power_w=aux,
+            charger_power_w=charger if charger is not self._no_charger else np.zeros(n),
+            friction_brake_power_w=friction, mass_kg=mass, passengers=self._passengers.copy(),
+            soc=soc, step_energy_j=step_e, energy_j=energy, battery_loss_j=loss,
+            gps_outlier=outlier, gps_error_m=gps_error, battery_power_limited=limited,
+            over_motor_power=over, cabin_temperature_c=cabin, doors_open=doors)
+        return ecp, truth
 
     # --- trips --------------------------------------------------------------------------
     def start_trip(self, bus_index: int, time_s: float | None = None,
