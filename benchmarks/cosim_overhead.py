@@ -6,12 +6,16 @@ run; 24 buses over 40 min: 60 s). Run 1: the whole co-simulation (SUMO with subs
 the plant for every bus, one OnlineECP per bus, trip records and the per-step trace); run 1b
 the same without the trace
 (``--skip-untraced`` leaves it out); run 2: bare SUMO with the same background traffic and the
-same bus departures, stepped with nothing read back. Prints JSON with the wall times (step
+same bus departures, stepped with nothing read back; with ``--numpy-plant`` also run 1 with
+the numpy fleet step the plant had before its compiled kernel
+(``scenarios.plant.reference.NumpyPlant``, bit-equal results), the before/after of issue 15
+part 1 in one run. Prints JSON with the wall times (step
 loops only, start-up excluded) and their ratios, all measured in the same run. The issue-15
 goal is a ratio of at most 1.15 up to 24 buses and 1.3 beyond (200 buses).
 
     python benchmarks/cosim_overhead.py [--buses 24|100|200] [--minutes 40] [--seed 1]
                                         [--headway-s S] [--repeat 1] [--skip-untraced]
+                                        [--numpy-plant]
 """
 from __future__ import annotations
 
@@ -44,12 +48,22 @@ def departures(lines, n_buses, begin_s, headway_s):
     return [(begin_s + k * headway_s, lines[k % len(lines)]) for k in range(n_buses)]
 
 
-def run_cosim(built, deps, begin_s, end_s, seed, work, trace_every_s):
-    from scenarios.cosim.engine import Engine, EngineSetup
+def run_cosim(built, deps, begin_s, end_s, seed, work, trace_every_s, numpy_plant=False):
+    from scenarios.cosim import engine
+    from scenarios.plant import Plant
+    from scenarios.plant.reference import NumpyPlant
 
-    setup = EngineSetup(built, len(deps), seed, "light", begin_s, end_s, work,
-                        trace_every_s=trace_every_s)
-    with Engine(setup) as eng:
+    setup = engine.EngineSetup(built, len(deps), seed, "light", begin_s, end_s, work,
+                               trace_every_s=trace_every_s)
+    engine.Plant = NumpyPlant if numpy_plant else Plant  # the engine builds its plant by this name
+    try:
+        return _run_engine(engine.Engine(setup), deps, end_s)
+    finally:
+        engine.Plant = Plant
+
+
+def _run_engine(eng, deps, end_s):
+    with eng:
         k = 0
         active = []
         t0 = time.perf_counter()
@@ -111,6 +125,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--headway-s", type=float, default=None)
     ap.add_argument("--skip-untraced", action="store_true")
+    ap.add_argument("--numpy-plant", action="store_true",
+                    help="also run the co-simulation with the numpy plant step it had before")
     args = ap.parse_args(argv)
     problem = bad_arguments(args)
     if problem:
@@ -131,8 +147,13 @@ def main(argv=None) -> int:
             if not args.skip_untraced:
                 cosim_nt, _, _, _, _, sumo_in_nt = run_cosim(built, deps, begin, end, args.seed,
                                                               work / "cosim_nt", 0.0)
+            cosim_np = sumo_in_np = float("nan")
+            if args.numpy_plant:
+                cosim_np, *_, sumo_in_np = run_cosim(built, deps, begin, end, args.seed,
+                                                     work / "cosim_np", 1.0, numpy_plant=True)
             bare, _ = run_bare(built, deps, begin, end, args.seed, work, demand.file)
-            runs.append(dict(bare=bare, cosim=cosim, cosim_nt=cosim_nt, in_run=cosim / sumo_in,
+            runs.append(dict(bare=bare, cosim_np=cosim_np, ratio_np=cosim_np / bare,
+                             in_run_np=cosim_np / sumo_in_np, cosim=cosim, cosim_nt=cosim_nt, in_run=cosim / sumo_in,
                              in_run_nt=cosim_nt / sumo_in_nt, ratio=cosim / bare,
                              ratio_nt=cosim_nt / bare, sumo_in=sumo_in,
                              over=(cosim - sumo_in) / steps * 1e3,
@@ -158,6 +179,9 @@ def main(argv=None) -> int:
         "overhead_vs_bare_per_step_ms": round(med["over_bare"], 3),
         "overhead_in_run_per_step_ms": round(med["over"], 3),
         "overhead_in_run_per_step_without_trace_ms": untraced(med["over_nt"]),
+        "numpy_plant_cosim_s": round(med["cosim_np"], 3) if args.numpy_plant else None,
+        "numpy_plant_ratio": round(med["ratio_np"], 3) if args.numpy_plant else None,
+        "numpy_plant_ratio_in_run": round(med["in_run_np"], 3) if args.numpy_plant else None,
         "target_ratio": target_ratio(args.buses),
         "meets_target": med["ratio"] <= target_ratio(args.buses),
     }

@@ -156,6 +156,13 @@ def _per_bus(name: str, value, n: int, low: float, high: float) -> np.ndarray:
     return arr
 
 
+#: the plant's state attributes and their rows in ``Plant._state`` (views of them)
+_STATE_ROWS = (("_soc", k.S_SOC), ("_mass_kg", k.S_MASS), ("_cabin_c", k.S_CABIN),
+               ("_ecas_held", k.S_ECAS_HELD), ("_energy_j", k.S_ENERGY), ("_loss_j", k.S_LOSS),
+               ("_stop_t0", k.S_STOP_T0), ("_doors_from_s", k.S_DOORS_FROM),
+               ("_doors_to_s", k.S_DOORS_TO))
+
+
 def _fleet_constants(braking: Braking, cabin: CabinParams, battery: BatteryParams,
                      sensors: SensorParams) -> np.ndarray:
     """The fleet-wide constants of :func:`~scenarios.plant._kernels.fleet_step` (entries
@@ -296,13 +303,20 @@ class Plant:
                            (k.S_DOORS_FROM, self._doors_from_s), (k.S_DOORS_TO, self._doors_to_s)):
             state[row] = value
         self._state = state
-        (self._soc, self._mass_kg, self._cabin_c, self._ecas_held, self._energy_j, self._loss_j,
-         self._stop_t0, self._doors_from_s, self._doors_to_s) = (
-            state[r] for r in (k.S_SOC, k.S_MASS, k.S_CABIN, k.S_ECAS_HELD, k.S_ENERGY, k.S_LOSS,
-                               k.S_STOP_T0, k.S_DOORS_FROM, k.S_DOORS_TO))
+        self._link_state()
         self._has_last = False  # no position seen yet: no heading, no wind component
         self._trig = np.empty((3, n))
         self._no_charger, self._all_on = np.zeros(n), np.zeros(n, dtype=bool)
+
+    def _link_state(self) -> None:
+        """Make the state attributes views of the kernel's state rows again."""
+        for name, row in _STATE_ROWS:
+            setattr(self, name, self._state[row])
+
+    def __setstate__(self, state: dict) -> None:
+        # pickle and deepcopy copy each view on its own: link them to the state rows again
+        self.__dict__.update(state)
+        self._link_state()
 
     # --- read-only views ----------------------------------------------------------------
     @property

@@ -83,6 +83,9 @@ class NumpyPlant(Plant):
                      "_mass_kg", "_ecas_held", "_energy_j", "_loss_j"):
             setattr(self, name, np.array(getattr(self, name), copy=True))
 
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)  # its state arrays are its own, not views to link
+
     def step(self, dt_s: float, sumo_state: SumoState,
              charger_power_w=None, aux_off=None, standby_w: float = 0.0) -> tuple[EcpInputs, PlantTruth]:
         """Advance all buses by ``dt_s`` [s] to the state SUMO reports.

@@ -7,7 +7,9 @@ resistive heater, cooling), hard and soft braking at full and empty packs (refus
 regeneration), chargers, parked buses with auxiliaries off, stop door cycles, trip starts,
 hills, wind, teleport jumps, varying step lengths.
 """
+import copy
 import dataclasses
+import pickle
 
 import numpy as np
 import pytest
@@ -158,3 +160,23 @@ def test_the_comparison_sees_one_ulp_and_a_flipped_flag():
     assert differences([(a, a)], [(a, b)])[0] == [(0, "hv_power_w")]
     assert differences([(a, a)], [(a, c)])[0] == [(0, "gps_outlier")]
     assert differences([(a, a)], [(a, a)]) == ([], 0.0)
+
+
+@pytest.mark.parametrize("clone", [copy.deepcopy, lambda p: pickle.loads(pickle.dumps(p))])
+def test_a_copied_plant_steps_on_its_own_state(clone):
+    # the state attributes are views of the kernel's state rows; a copy must keep them linked
+    plant = Plant(fleet(3, CabinParams())[:6], lonlat, initial_soc=0.6)
+    prof = Profile(5)
+    for _ in range(5):
+        plant.step(1.0, _first(prof.next(1.0), 6))
+    twin = clone(plant)
+    twin.at_stop(0, "stop1")  # writes the twin's mass through its attribute
+    st = _first(prof.next(1.0), 6)
+    _, t_twin = twin.step(1.0, st)
+    _, t_plant = plant.step(1.0, st)
+    assert np.array_equal(t_twin.mass_kg, twin.mass_kg) and np.array_equal(t_plant.mass_kg, plant.mass_kg)
+    assert np.array_equal(t_twin.soc, twin.soc) and not np.shares_memory(twin._state, plant._state)
+
+
+def _first(st: SumoState, n: int) -> SumoState:
+    return SumoState(*(getattr(st, f.name)[:n] for f in dataclasses.fields(st)))
