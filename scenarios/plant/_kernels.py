@@ -107,6 +107,24 @@ def motor_loss_w(bus, i, torque_nm, speed_radps):
 
 
 @njit(cache=True, nogil=True)
+def _braking_torque_nm(bus, fleet, i, a, v, force, omega, omega_safe):
+    """The electric share of a braking wheel force as shaft torque [N m] (< 0: generating),
+    within the regeneration torque and DC power limits (``traction_power``'s ``t_braking``)."""
+    r, ratio, drag = bus[B_RADIUS, i], bus[B_RATIO, i], bus[B_DRAG_SHAFT, i]
+    ramp = _clip01((-a - fleet[F_BLEND_START]) / fleet[F_BLEND_RANGE])
+    share = (1.0 - fleet[F_HARD_LOSS] * ramp) * _clip01((v - fleet[F_FADE_LOW]) / fleet[F_FADE_RANGE])
+    t_braking = share * force * r * bus[B_GEAR_EFF, i] / ratio + drag
+    if fleet[F_LIMITS] != 0.0:
+        t_braking = _np_max(t_braking, -bus[B_T_REGEN, i])
+        # the regeneration DC power limit, on the same fixed-point passes as the numpy statement
+        t_dc = -bus[B_P_REGEN, i] / omega_safe
+        for _ in range(3):
+            t_dc = -(bus[B_P_REGEN, i] + motor_loss_w(bus, i, t_dc, omega)) / omega_safe
+        t_braking = _np_max(t_braking, _np_min(t_dc, 0.0))
+    return t_braking
+
+
+@njit(cache=True, nogil=True)
 def traction(bus, fleet, i, a, v, mass_kg, road_n):
     """:func:`~scenarios.plant.powertrain.traction_power` of bus ``i``: (wheel force [N],
     DC power [W], friction brake power [W], over the motoring limits)."""
@@ -119,19 +137,12 @@ def traction(bus, fleet, i, a, v, mass_kg, road_n):
     omega_safe = _np_max(omega, 1e-9)
     t_limit = _np_min(bus[B_T_PEAK, i], bus[B_P_PEAK, i] / omega_safe)
     over = moving and force > 0 and t_motoring > t_limit * (1 + 1e-9)
-    ramp = _clip01((-a - fleet[F_BLEND_START]) / fleet[F_BLEND_RANGE])
-    share = (1.0 - fleet[F_HARD_LOSS] * ramp) * _clip01((v - fleet[F_FADE_LOW]) / fleet[F_FADE_RANGE])
-    t_braking = share * force * r * bus[B_GEAR_EFF, i] / ratio + drag
-    if fleet[F_LIMITS] != 0.0:
-        t_braking = _np_max(t_braking, -bus[B_T_REGEN, i])
-        # the regeneration DC power limit, on the same fixed-point passes as the numpy statement
-        t_dc = -bus[B_P_REGEN, i] / omega_safe
-        for _ in range(3):
-            t_dc = -(bus[B_P_REGEN, i] + motor_loss_w(bus, i, t_dc, omega)) / omega_safe
-        t_braking = _np_max(t_braking, _np_min(t_dc, 0.0))
-    torque = t_motoring if force > 0 else _np_min(t_braking, drag)
     if not moving:
         torque = 0.0
+    elif force > 0:
+        torque = t_motoring
+    else:  # only here is the braking torque used: the numpy statement computes it everywhere
+        torque = _np_min(_braking_torque_nm(bus, fleet, i, a, v, force, omega, omega_safe), drag)
     dc = torque * omega + motor_loss_w(bus, i, torque, omega) if moving else 0.0
     wheel_braking_w = _np_max(-force * v, 0.0)
     motor_wheel_w = _np_max(-(torque - drag) * omega / bus[B_GEAR_EFF, i], 0.0)
