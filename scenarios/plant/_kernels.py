@@ -1,6 +1,6 @@
 """The plant's per-step physics for the whole fleet in one compiled call (numba).
 
-At 24 buses :meth:`Plant.step` was some 100 numpy calls on 24-element arrays, all per-call
+At 24 buses :meth:`Plant.step` was dozens of numpy calls on 24-element arrays, all per-call
 overhead (about 2.3 ms a step; issue 15 part 1). :func:`fleet_step` does the same work in one
 pass per bus. It is the numpy statement of :mod:`.powertrain`, :mod:`.cabin`, :mod:`.battery`
 and :mod:`.sensors` operation by operation, in the same order and association, so that its
