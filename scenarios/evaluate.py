@@ -52,10 +52,10 @@ from ebus.glossary import J_PER_KWH, TRAFFIC_LEVEL_NAMES
 from ecp.errors import InputError
 from ecp.metrics import wape_at_points_percent
 from ecp.plots import plot_energy, plot_velocity
-from ecp.prediction import (ADAPTIVE_COLUMNS, BASES, CALIBRATED, INTERVAL_MODES, PAPER,
-                            PAPER_FITTED_DRIVER, PREDICTION_MODES, RECORDED_COLUMNS, TRAFFIC_AWARE,
-                            LiveDelay, Models, PredictionMode, TripSeries, battery_j, fit,
-                            fit_lines, prediction_mode, with_step)
+from ecp.prediction import (ADAPTIVE_COLUMNS, BASES, CALIBRATED, CALIBRATED_PACED,
+                            INTERVAL_MODES, PAPER, PAPER_FITTED_DRIVER, PREDICTION_MODES,
+                            RECORDED_COLUMNS, TRAFFIC_AWARE, LiveDelay, Models, PredictionMode,
+                            TripSeries, battery_j, fit, fit_lines, prediction_mode, with_step)
 from scenarios.cli import EXIT_RUNS_FAILED, HelpFormatter, Progress, run_cli
 from scenarios.config import parse_hhmm
 from scenarios.cosim.engine import Engine, EngineSetup, line_route_cached
@@ -96,12 +96,14 @@ class Evaluated:
 def evaluated_predictions() -> tuple[Evaluated, ...]:
     """Every registered mode, then the variants: ``signals_only`` (traffic_aware from the
     signal programs alone), ``paper_fitted_driver`` (paper_fitted without the regeneration
-    limit) and ``<mode>_live`` for each mode that takes the live delay."""
+    limit), ``calibrated_paced`` (calibrated at the trip's own pace, with its interval) and
+    ``<mode>_live`` for each mode that takes the live delay."""
     modes = [prediction_mode(name) for name in PREDICTION_MODES]
     out = [Evaluated(m.name, m, interval=m in INTERVAL_MODES, traction_scored=m is not PAPER)
            for m in modes]
     out.append(Evaluated("signals_only", TRAFFIC_AWARE, cold=True))
     out.append(Evaluated(PAPER_FITTED_DRIVER.name, PAPER_FITTED_DRIVER))
+    out.append(Evaluated(CALIBRATED_PACED.name, CALIBRATED_PACED, interval=True))
     out += [Evaluated(f"{m.name}_live", m, live=True) for m in modes if m.takes_live_delay]
     return tuple(out)
 

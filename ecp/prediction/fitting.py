@@ -22,16 +22,16 @@ from ecp.params import BusParams
 from ecp.route import Route
 
 from .driver_fit import DriverLimits, fit_driver_limits
-from .line_model import LineModel, paper_ecp_of
-from .modes import (CALIBRATED, CALIBRATED_UNSCALED, PAPER, PAPER_FITTED, PredictionMode,
-                    prediction_mode)
+from .line_model import LineModel, paper_ecp_of, usual_elapsed_s
+from .modes import (CALIBRATED, CALIBRATED_PACED, CALIBRATED_UNSCALED, PAPER, PAPER_FITTED,
+                    PredictionMode, prediction_mode)
 from .samples import TripSeries
 
 #: (line) -> the signal-program places of the line (``sumo_nets.signals.signal_places``) or None
 PriorOf = Callable[[str], Optional[tuple]]
-#: The modes the evaluation calibrates intervals for: the paper's, the calibrated mode's and
-#: the fitted paper mode's.
-INTERVAL_MODES = (PAPER, CALIBRATED, PAPER_FITTED)
+#: The modes the evaluation calibrates intervals for: the paper's, the calibrated mode's, the
+#: fitted paper mode's and the calibrated mode's at the trip's own pace.
+INTERVAL_MODES = (PAPER, CALIBRATED, PAPER_FITTED, CALIBRATED_PACED)
 #: The energy bases of a prediction: the traction inverter's (the paper's) and the battery's.
 BASES = ("traction", "battery")
 
@@ -115,7 +115,8 @@ def _regen_map(loss: LossMap, limit_w: float) -> LossMap:
 def fit_line(route: Route, trips: Sequence[TripSeries], prior: Optional[tuple] = None,
              regen_limit_w: Optional[float] = None) -> LineModel:
     """One line's model: unexpected-stop history (on ``prior``, the signal-program places, if
-    given), bus-stop dwell and load history, the remaining scale calibrated on the
+    given), bus-stop dwell and load history, the usual time from departure to each route
+    point (:attr:`LineModel.usual_elapsed_s`), the remaining scale calibrated on the
     unscaled calibrated mode's predictions (None without a usable trip), and the paper ECP
     with the acceleration limits fitted to the trips and the buses' regeneration limit
     ``regen_limit_w`` [W] where the operator knows it (None: not known)."""
@@ -125,6 +126,8 @@ def fit_line(route: Route, trips: Sequence[TripSeries], prior: Optional[tuple] =
         stops.add_trip(r.distance_m, r.speed_mps, r.time_s, r.mass_kg)
     model = LineModel(route, hist, stops, None, paper_ecp_of(route))
     if trips:
+        model.usual_elapsed_s = usual_elapsed_s(model.point_m,
+                                                [(r.distance_m, r.elapsed_s) for r in trips])
         model.driver = fit_driver_limits([(r.time_s, r.speed_mps) for r in trips])
         model.fitted_driver_ecp = OnlineECP(route, fitted_params(model.driver))
         model.fitted_ecp = (model.fitted_driver_ecp if regen_limit_w is None else

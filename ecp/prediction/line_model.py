@@ -36,6 +36,18 @@ def paper_ecp_of(route: Route) -> OnlineECP:
 SENSITIVITY_TABLES = 64
 
 
+def usual_elapsed_s(point_m: np.ndarray, trips) -> Optional[np.ndarray]:
+    """Per route point (distances from the start, [m]): the mean over ``trips`` (each a
+    ``(distance_m, elapsed_s)`` pair of sample arrays) of the time from departure to the
+    first sample at or past the point [s], linear between samples; None without trips. A
+    point beyond a trip's last sample takes its last elapsed time."""
+    curves = []
+    for d, t in trips:
+        d = np.maximum.accumulate(np.asarray(d, float))
+        curves.append(np.interp(point_m, d, np.asarray(t, float)))
+    return np.mean(curves, axis=0) if curves else None
+
+
 @dataclass
 class LineModel:
     """What one line's recent trips taught: where its buses stopped outside the bus stops
@@ -48,7 +60,9 @@ class LineModel:
     ``fitted_ecp``: the paper ECP with those limits and, where the operator knows the buses'
     regeneration limit, the loss map with it (:meth:`ecp.loss.LossMap.with_regen_limit`);
     ``fitted_driver_ecp``: the same with the driver limits only (the two are one object where
-    no regeneration limit is known)."""
+    no regeneration limit is known); ``usual_elapsed_s``: per route point, the mean time the
+    line's trips took from departure to reach it [s] (:func:`usual_elapsed_s`, None without
+    trips; :class:`~ecp.prediction.steps.OwnPace` reads it)."""
 
     route: Route
     history: LineHistory
@@ -58,6 +72,7 @@ class LineModel:
     driver: Optional[DriverLimits] = None
     fitted_ecp: Optional[OnlineECP] = None
     fitted_driver_ecp: Optional[OnlineECP] = None
+    usual_elapsed_s: Optional[np.ndarray] = None
     _tables: BoundedCache = field(default_factory=lambda: BoundedCache(SENSITIVITY_TABLES),
                                   repr=False)
     _pairs: BoundedCache = field(default_factory=lambda: BoundedCache(SENSITIVITY_TABLES // 2),

@@ -33,8 +33,8 @@ from ecp.errors import InputError
 
 from .line_model import LineModel
 from .samples import ECP_VARIANTS, Samples
-from .steps import (AdaptiveOutputs, LearnedScale, LoadAndDwellAhead, RefittedECP, Step,
-                    UnexpectedStopsAhead)
+from .steps import (AdaptiveOutputs, LearnedScale, LoadAndDwellAhead, OwnPace, RefittedECP,
+                    Step, UnexpectedStopsAhead)
 
 
 @runtime_checkable
@@ -151,6 +151,11 @@ DWELL_AUX = register(ComposedMode("dwell_aux", (LoadAndDwellAhead(),)))
 CALIBRATED_UNSCALED = ComposedMode("calibrated_unscaled", DWELL_AUX.steps + TRAFFIC_AWARE.steps,
                                    takes_live_delay=True)
 CALIBRATED = register(CALIBRATED_UNSCALED.plus(LearnedScale(), name="calibrated"))
+#: ``calibrated`` with the remaining time at the trip's own pace so far (:class:`OwnPace`;
+#: time only: the battery basis's auxiliaries over a slower day's longer trips). Not
+#: registered: measured, it helps on a slower day than the history's and costs a little on
+#: the history's own (docs/modes.md, "Learned modes under a changed day")
+CALIBRATED_PACED = CALIBRATED.plus(OwnPace(), name="calibrated_paced")
 #: "the paper mode gets what the paper's bus had" (issue 11, item 8): Table I's acceleration
 #: limits fitted to this bus's own driving history, the loss map with its regeneration limit
 PAPER_FITTED = register(ComposedMode("paper_fitted", (RefittedECP(),)))

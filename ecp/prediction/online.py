@@ -111,7 +111,7 @@ class OnlinePredictor:
     def predict(self, line_id: str, est, elapsed_s: float, aux_power_w: float) -> ModePrediction:
         """From the bus's current ECP estimate (an :class:`ecp.online.ECPEstimate`): the
         mode's vector path at one sample."""
-        x = Samples.from_estimate(line_id, est, self.prediction_mode.ecp_variant)
+        x = Samples.from_estimate(line_id, est, self.prediction_mode.ecp_variant, elapsed_s)
         e, t = self.on_line.predict(self._model(line_id), x)
         e_t, t = float(e[0]), float(t[0])
         e_b = e_t + aux_power_w * (elapsed_s + t)  # battery_j, unchecked: the per-call path

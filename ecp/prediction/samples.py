@@ -26,7 +26,9 @@ class Samples(NamedTuple):
     ``energy_trip_j`` and ``time_remaining_s`` are the paper ECP's (eq. 15 and eq. 8 summed);
     ``energy_trip_adaptive_j`` / ``time_remaining_adaptive_s`` the adaptive ECP's where one
     ran (the bus's own or a shadow), else None. ``time_s`` is the samples' clock (the live
-    delay reads it). A NamedTuple: the on-line path builds one per call.
+    delay reads it); ``elapsed_s`` the time since the trip's departure (the trip's own pace,
+    :class:`~ecp.prediction.steps.OwnPace`, reads it; None where not known). A NamedTuple:
+    the on-line path builds one per call.
     """
 
     line_id: str
@@ -39,16 +41,21 @@ class Samples(NamedTuple):
     energy_trip_adaptive_j: Optional[np.ndarray] = None
     time_remaining_adaptive_s: Optional[np.ndarray] = None
     time_s: Optional[np.ndarray] = None
+    elapsed_s: Optional[np.ndarray] = None
 
     @classmethod
-    def from_estimate(cls, line_id: str, est, ecp_variant: str = "paper") -> "Samples":
+    def from_estimate(cls, line_id: str, est, ecp_variant: str = "paper",
+                      elapsed_s: Optional[float] = None) -> "Samples":
         """One sample from an :class:`ecp.online.ECPEstimate` of the bus's own ECP, which is
-        of ``ecp_variant`` (its outputs fill that variant's fields)."""
+        of ``ecp_variant`` (its outputs fill that variant's fields); ``elapsed_s``: the time
+        since the trip's departure [s], if known."""
         a = np.array([est.distance_m, est.speed_mps, est.mass_kg, est.energy_consumed_j,
-                      est.energy_trip_j, est.time_remaining_s, est.time_s], float)
+                      est.energy_trip_j, est.time_remaining_s, est.time_s,
+                      np.nan if elapsed_s is None else elapsed_s], float)
         e, t = a[4:5], a[5:6]  # views of one array: one allocation per call
         ada = (e, t) if ecp_variant == "adaptive" else (None, None)
-        return cls(line_id, a[0:1], a[1:2], a[2:3], a[3:4], e, t, *ada, a[6:7])
+        return cls(line_id, a[0:1], a[1:2], a[2:3], a[3:4], e, t, *ada, a[6:7],
+                   None if elapsed_s is None else a[7:8])
 
 
 @dataclass(frozen=True)
@@ -106,7 +113,8 @@ class TripSeries:
         if ecp_variant == "adaptive":
             ada_e, ada_t = e, t
         return Samples(self.line_id, f(self.distance_m), f(self.speed_mps), f(self.mass_kg),
-                       f(self.energy_consumed_j), e, t, ada_e, ada_t, f(self.time_s))
+                       f(self.energy_consumed_j), e, t, ada_e, ada_t, f(self.time_s),
+                       f(self.elapsed_s))
 
     @classmethod
     def from_trace(cls, g: pd.DataFrame, group: str = "") -> "TripSeries":

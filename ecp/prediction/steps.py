@@ -165,6 +165,54 @@ class LearnedScale:
         return model.scale.apply(x.energy_consumed_j, e), t
 
 
+#: the evidence the trip's own pace starts from [s]: the pace ratio is
+#: (elapsed + PACE_PRIOR_S) / (usual elapsed + PACE_PRIOR_S), 1 at departure. Fixed a priori
+#: (5 min, a few signal cycles), not tuned on the evaluated runs.
+PACE_PRIOR_S = 300.0
+#: the pace ratio is clipped to [1/PACE_LIMIT, PACE_LIMIT]
+PACE_LIMIT = 3.0
+
+
+@dataclass(frozen=True)
+class OwnPace:
+    r"""The remaining time scaled by the trip's own pace so far against the line's usual
+    (recent trips') pace: time only, so it reaches the battery energy through the
+    auxiliaries (issue 11: the auxiliaries over a congested trip's longer time).
+
+    Notes
+    -----
+    With :math:`t_e` the time since departure, :math:`ar t_e(d)` the line's trips' mean
+    time to the same distance (:attr:`LineModel.usual_elapsed_s`) and :math:`k` the prior
+    evidence :data:`PACE_PRIOR_S`:
+    :math:`
+ho = (t_e + k) / (ar t_e(d) + k)`, clipped to
+    :math:`[1/3, 3]`, and :math:`T \mathrel{*}= 
+ho`. At departure :math:`
+ho = 1`: the
+    trip has shown nothing yet. Samples without ``elapsed_s`` or a line model without trips
+    are left as they are. Reads only the trip's past (its elapsed time and distance now).
+    """
+
+    prior_s: float = PACE_PRIOR_S
+    needs_model = True
+
+    def apply(self, model, x, e, t):
+        usual = model.usual_elapsed_s
+        if usual is None or x.elapsed_s is None:
+            return e, t
+        return e, t * pace_ratio(np.asarray(x.elapsed_s, float),
+                                 np.interp(np.asarray(x.distance_m, float), model.point_m, usual),
+                                 self.prior_s)
+
+
+def pace_ratio(elapsed_s, usual_elapsed_s, prior_s: float = PACE_PRIOR_S) -> np.ndarray:
+    """:class:`OwnPace`'s ratio: ``(elapsed + prior) / (usual + prior)``, clipped to
+    ``[1/PACE_LIMIT, PACE_LIMIT]`` (1 where the elapsed time is not finite)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = (np.asarray(elapsed_s, float) + prior_s) / (np.asarray(usual_elapsed_s, float) + prior_s)
+    return np.where(np.isfinite(r), np.clip(r, 1.0 / PACE_LIMIT, PACE_LIMIT), 1.0)
+
+
 #: (samples) -> the expected congestion delay over the rest of the route at each sample [s]
 DelayOf = Callable[[Samples], np.ndarray]
 
