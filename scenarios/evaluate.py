@@ -81,7 +81,8 @@ class Evaluated:
 
     ``cold``: the line models from the signal programs alone (before any trip); ``live``: plus
     the live congestion delay replayed from the run's probe polls; ``interval``: its P10/P90
-    is scored too; ``traction_scored``: False for the paper mode, whose traction WAPE is the
+    is scored too (a live variant's is its mode's, calibrated without the live delay, as the
+    on-line :class:`~ecp.prediction.OnlinePredictor` gives it); ``traction_scored``: False for the paper mode, whose traction WAPE is the
     run's own ``wape_percent``.
     """
 
@@ -92,19 +93,29 @@ class Evaluated:
     interval: bool = False
     traction_scored: bool = True
 
+    def interval_prefix(self, basis: str) -> str:
+        """Column prefix of its interval columns: the mode's (:func:`interval_prefix`), a live
+        variant's own name."""
+        if not self.live:
+            return interval_prefix(self.prediction_mode, basis)
+        return ("" if basis == "traction" else "battery_") + f"{self.name}_"
+
 
 def evaluated_predictions() -> tuple[Evaluated, ...]:
     """Every registered mode, then the variants: ``signals_only`` (traffic_aware from the
     signal programs alone), ``paper_fitted_driver`` (paper_fitted without the regeneration
     limit), ``calibrated_paced`` (calibrated at the trip's own pace, with its interval) and
-    ``<mode>_live`` for each mode that takes the live delay."""
+    ``<mode>_live`` for each mode that takes the live delay, ``calibrated_paced`` too."""
     modes = [prediction_mode(name) for name in PREDICTION_MODES]
     out = [Evaluated(m.name, m, interval=m in INTERVAL_MODES, traction_scored=m is not PAPER)
            for m in modes]
     out.append(Evaluated("signals_only", TRAFFIC_AWARE, cold=True))
     out.append(Evaluated(PAPER_FITTED_DRIVER.name, PAPER_FITTED_DRIVER))
     out.append(Evaluated(CALIBRATED_PACED.name, CALIBRATED_PACED, interval=True))
-    out += [Evaluated(f"{m.name}_live", m, live=True) for m in modes if m.takes_live_delay]
+    out += [Evaluated(f"{m.name}_live", m, live=True, interval=m in INTERVAL_MODES)
+            for m in modes if m.takes_live_delay]
+    out.append(Evaluated(f"{CALIBRATED_PACED.name}_live", CALIBRATED_PACED, live=True,
+                         interval=True))
     return tuple(out)
 
 
@@ -258,7 +269,7 @@ def summarize(trips: pd.DataFrame) -> pd.DataFrame:
                    paper_wape_percent=PAPER_WAPE_PERCENT)
         if "aux_power_kw" in g:
             row["aux_power_mean_kw"] = g["aux_power_kw"].mean()
-        for pre in [interval_prefix(m, b) for m in INTERVAL_MODES for b in BASES]:
+        for pre in INTERVAL_PREFIXES:
             if f"{pre}p90_covers_start" in g and g[f"{pre}p90_covers_start"].notna().any():
                 row.update({f"{pre}p90_coverage_start": g[f"{pre}p90_covers_start"].mean(),
                             f"{pre}p10_p90_coverage_start": g[f"{pre}interval_covers_start"].mean(),
@@ -270,6 +281,10 @@ def summarize(trips: pd.DataFrame) -> pd.DataFrame:
             row["calibration_trips"] = g["n_calibration_trips"].max()
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+#: the interval columns' prefixes of every scored interval (:meth:`Evaluated.interval_prefix`)
+INTERVAL_PREFIXES = tuple(ev.interval_prefix(b) for ev in EVALUATED if ev.interval for b in BASES)
 
 
 class _Columns:
@@ -317,10 +332,8 @@ def _with_modes(trips: pd.DataFrame, history: pd.DataFrame, specs, out: Path,
                 cols.put("known_regen_limit_kw", i, np.nan if regen is None else regen / 1e3)
         for run in trips.loc[trips["traffic"] == level, "run"].unique():
             _score_run(cols, trips, run, out, route_of, models, cold, live)
-        for m in INTERVAL_MODES:
-            for basis in BASES:
-                cols.cols.setdefault(f"{interval_prefix(m, basis)}p90_covers_start",
-                                     np.full(len(trips), np.nan))
+        for pre in INTERVAL_PREFIXES:
+            cols.cols.setdefault(f"{pre}p90_covers_start", np.full(len(trips), np.nan))
         cols.put("n_calibration_trips", (trips["traffic"] == level).to_numpy(), models.n_calibration)
     return trips.assign(**cols.cols)
 
@@ -400,15 +413,15 @@ class _TripScore:
                               wape_at_points_percent(self.points, self.d, pred, final))
                 self.cols.put(f"pe_start_{tag}_percent", self.i, 100 * abs(pred[0] - final) / final)
             if ev.interval:
-                self._interval(ev.prediction_mode, basis, pred, final)
+                self._interval(ev, basis, pred, final)
 
-    def _interval(self, mode: PredictionMode, basis: str, pred: np.ndarray, final: float) -> None:
+    def _interval(self, ev: Evaluated, basis: str, pred: np.ndarray, final: float) -> None:
         progress = np.clip(self.rec.distance_m / self.route.length_m, 0.0, 1.0)
-        iv = self.models.interval(mode, basis, pred, progress)
+        iv = self.models.interval(ev.prediction_mode, basis, pred, progress)
         if iv is None:
             return
         lo, hi = iv
-        pre, put, i, d, pts = interval_prefix(mode, basis), self.cols.put, self.i, self.d, self.points
+        pre, put, i, d, pts = ev.interval_prefix(basis), self.cols.put, self.i, self.d, self.points
         put(f"{pre}p90_start_kwh", i, hi[0] / J_PER_KWH)
         put(f"{pre}p90_covers_start", i, float(final <= hi[0]))
         put(f"{pre}interval_covers_start", i, float(lo[0] <= final <= hi[0]))

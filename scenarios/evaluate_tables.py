@@ -1,6 +1,7 @@
 """One row per evaluation: several ``scenarios.evaluate --out DIR`` results side by side.
 
     python -m scenarios.evaluate_tables DIR[=LABEL] [DIR[=LABEL] ...] [--modes paper,paper_fitted]
+        [--battery]
 
 Reads each ``DIR/trips.parquet`` (the evaluated trips; history runs are not in it) and prints a
 Markdown table: the condition the trips were driven under (traffic level, truth, ablations
@@ -8,7 +9,8 @@ from the run names), trips and seeds (n), the mean and p95 traction WAPE of each
 signed start error of the paper mode (prediction minus final, in % of the final), traction
 (the ECP's measured U I) and battery energy per km, and the P10/P90 coverage at departure and
 the P90 coverage along the trip of the modes that have an interval. Only trips that drove
-their whole route are counted (``finished``).
+their whole route are counted (``finished``). ``--battery`` adds each mode's battery-basis
+WAPE and, where it has one, its battery interval's coverage.
 """
 from __future__ import annotations
 
@@ -22,8 +24,11 @@ from ecp.errors import InputError
 from scenarios.cli import run_cli
 
 DEFAULT_MODES = ("paper", "paper_fitted", "paper_fitted_driver", "adaptive", "calibrated")
-#: interval column prefixes (``scenarios.evaluate.interval_prefix``) -> mode name
-INTERVALS = (("", "calibrated"), ("paper_fitted_", "paper_fitted"), ("paper_", "paper"))
+#: interval column prefixes on the traction basis (``scenarios.evaluate.Evaluated.interval_prefix``;
+#: the battery basis's have ``battery_`` before them) -> mode name
+INTERVALS = (("", "calibrated"), ("paper_fitted_", "paper_fitted"), ("paper_", "paper"),
+             ("calibrated_paced_", "calibrated_paced"), ("calibrated_live_", "calibrated_live"),
+             ("calibrated_paced_live_", "calibrated_paced_live"))
 
 
 def _condition(run: str) -> str:
@@ -31,7 +36,7 @@ def _condition(run: str) -> str:
     return "-".join(parts[2:]) or "default"
 
 
-def row_of(trips: pd.DataFrame, label: str, modes=DEFAULT_MODES) -> dict:
+def row_of(trips: pd.DataFrame, label: str, modes=DEFAULT_MODES, battery: bool = False) -> dict:
     """The table row of one evaluation's trips (see the module docstring)."""
     ok = trips[trips["finished"] & trips["wape_percent"].notna()]
     if ok.empty:
@@ -54,6 +59,16 @@ def row_of(trips: pd.DataFrame, label: str, modes=DEFAULT_MODES) -> dict:
             row[f"{mode} P10-P90 cover start"] = ok[f"{pre}interval_covers_start"].mean()
             row[f"{mode} P90 cover start"] = ok[f"{pre}p90_covers_start"].mean()
             row[f"{mode} P90 cover along"] = ok[f"{pre}p90_coverage_points"].mean()
+    if battery:
+        for mode in modes:
+            col = f"wape_battery_{mode}_percent"
+            if col in ok and ok[col].notna().any():
+                row[f"{mode} battery WAPE %"] = ok[col].mean()
+        for pre, mode in INTERVALS:
+            pre = f"battery_{pre}"
+            if mode in modes and f"{pre}p90_covers_start" in ok and ok[f"{pre}p90_covers_start"].notna().any():
+                row[f"{mode} battery P90 cover start"] = ok[f"{pre}p90_covers_start"].mean()
+                row[f"{mode} battery P90 cover along"] = ok[f"{pre}p90_coverage_points"].mean()
     return row
 
 
@@ -70,6 +85,8 @@ def main(argv=None) -> int:
                                  description=__doc__.splitlines()[0])
     ap.add_argument("dirs", nargs="+", metavar="DIR[=LABEL]")
     ap.add_argument("--modes", default=",".join(DEFAULT_MODES))
+    ap.add_argument("--battery", action="store_true",
+                    help="add the battery-basis WAPE and interval coverage of each mode")
     args = ap.parse_args(argv)
 
     def body() -> int:
@@ -80,7 +97,8 @@ def main(argv=None) -> int:
             path = Path(d) / "trips.parquet"
             if not path.is_file():
                 raise InputError(f"{d}: no trips.parquet (run python -m scenarios.evaluate --out {d})")
-            rows.append(row_of(pd.read_parquet(path), label or Path(d).name, modes))
+            rows.append(row_of(pd.read_parquet(path), label or Path(d).name, modes,
+                               args.battery))
         print(markdown(pd.DataFrame(rows)))
         return 0
 

@@ -35,3 +35,14 @@ def test_prints_markdown(tmp_path, capsys):
     assert main([f"{tmp_path}=mine", "--modes", "paper"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("| evaluation |") and out[2].startswith("| mine | none |")
+
+
+def test_the_battery_columns_on_request():
+    t = _trips().assign(wape_battery_calibrated_live_percent=[3.0, 5.0, 9.0],
+                        battery_calibrated_live_p90_covers_start=[1.0, 0.0, 1.0],
+                        battery_calibrated_live_p90_coverage_points=[1.0, 0.5, 0.0])
+    assert "calibrated_live battery WAPE %" not in row_of(t, "x", ("calibrated_live",))
+    row = row_of(t, "x", ("calibrated_live",), battery=True)
+    assert row["calibrated_live battery WAPE %"] == 4.0
+    assert row["calibrated_live battery P90 cover start"] == 0.5
+    assert row["calibrated_live battery P90 cover along"] == 0.75
