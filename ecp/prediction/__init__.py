@@ -14,9 +14,8 @@ from .driver_fit import DriverLimits, fit_driver_limits, phase_accelerations_mps
 from .fitting import (BASES, INTERVAL_MODES, Models, PriorOf, battery_j, calibration_rows, fit,
                       fit_line, fit_lines, fitted_params)
 from .line_model import LineModel, paper_ecp_of
-from .modes import (ADAPTIVE, CALIBRATED, CALIBRATED_PACED, CALIBRATED_UNSCALED, DWELL_AUX, PAPER, PAPER_FITTED,
-                    PAPER_FITTED_DRIVER, PREDICTION_MODES,
-                    TRAFFIC_AWARE, ComposedMode, PredictionMode, prediction_mode, register,
+from .modes import (ADAPTIVE, CALIBRATED, CALIBRATED_PACED, CALIBRATED_UNSCALED, DWELL_AUX, PAPER,
+                    PAPER_FITTED, PAPER_FITTED_DRIVER, PREDICTION_MODES, TRAFFIC_AWARE, ComposedMode, PredictionMode, prediction_mode, register,
                     registered_names, with_step)
 from .online import ModePrediction, OnlineModes, OnlinePredictor, Predictor
 from .samples import (ADAPTIVE_COLUMNS, ECP_VARIANTS, RECORDED_COLUMNS, Samples, TripSeries)
