@@ -15,8 +15,9 @@ from .fitting import (BASES, INTERVAL_MODES, Models, PriorOf, battery_j, calibra
                       fit_line, fit_lines, fitted_params)
 from .line_model import LineModel, paper_ecp_of
 from .modes import (ADAPTIVE, CALIBRATED, CALIBRATED_PACED, CALIBRATED_UNSCALED, DWELL_AUX, PAPER,
-                    PAPER_FITTED, PAPER_FITTED_DRIVER, PREDICTION_MODES, TRAFFIC_AWARE, ComposedMode, PredictionMode, prediction_mode, register,
-                    registered_names, with_step)
+                    PAPER_FITTED, PAPER_FITTED_DRIVER, PREDICTION_MODES, TRAFFIC_AWARE,
+                    ComposedMode, PredictionMode, prediction_mode, register, registered_names,
+                    with_step)
 from .online import ModePrediction, OnlineModes, OnlinePredictor, Predictor
 from .samples import (ADAPTIVE_COLUMNS, ECP_VARIANTS, RECORDED_COLUMNS, Samples, TripSeries)
 from .steps import (PACE_PRIOR_S, AdaptiveOutputs, LearnedScale, LiveDelay, LoadAndDwellAhead,
