@@ -350,13 +350,7 @@ class Plant:
         (:class:`scheduler.parked.ParkedAuxRule`): no HVAC (the cabin drifts) and the standby
         load ``standby_w`` [W] instead of the base load.
         """
-        check_number("Plant.step", "dt_s", dt_s, low=0, low_open=True)
-        st = sumo_state
-        if not isinstance(st, SumoState):
-            raise InputError("Plant.step.sumo_state: must be a SumoState")
-        n = self.n_buses
-        if st.speed_mps.size != n:
-            raise InputError(f"Plant.step.sumo_state: has {st.speed_mps.size} buses, the plant has {n}")
+        st = self._checked_state(dt_s, sumo_state)
         charger, off = self._step_inputs(charger_power_w, aux_off, standby_w)
         t_new = self._time_s + dt_s
         trig = self._trig  # in numpy: its SIMD tan and arctan are not the C library's
@@ -376,6 +370,16 @@ class Plant:
             raise InputError("battery_step.soc: must be finite and in [0, 1]")
         self._time_s = t_new
         return self._outputs(out, flags, charger)
+
+    def _checked_state(self, dt_s: float, sumo_state) -> SumoState:
+        """``sumo_state`` once the step length [s] and its bus count are checked."""
+        check_number("Plant.step", "dt_s", dt_s, low=0, low_open=True)
+        if not isinstance(sumo_state, SumoState):
+            raise InputError("Plant.step.sumo_state: must be a SumoState")
+        if sumo_state.speed_mps.size != self.n_buses:
+            raise InputError(f"Plant.step.sumo_state: has {sumo_state.speed_mps.size} buses, "
+                             f"the plant has {self.n_buses}")
+        return sumo_state
 
     def _step_inputs(self, charger_power_w, aux_off, standby_w) -> tuple[np.ndarray, np.ndarray]:
         """The checked charger power [W] and auxiliaries-off flags of a step (arrays (n,))."""

@@ -96,13 +96,8 @@ class NumpyPlant(Plant):
         (:class:`scheduler.parked.ParkedAuxRule`): no HVAC (the cabin drifts) and the standby
         load ``standby_w`` [W] instead of the base load.
         """
-        check_number("Plant.step", "dt_s", dt_s, low=0, low_open=True)
-        st = sumo_state
-        if not isinstance(st, SumoState):
-            raise InputError("Plant.step.sumo_state: must be a SumoState")
+        st = self._checked_state(dt_s, sumo_state)
         n = self.n_buses
-        if st.speed_mps.size != n:
-            raise InputError(f"Plant.step.sumo_state: has {st.speed_mps.size} buses, the plant has {n}")
         if charger_power_w is None:
             charger = np.zeros(n)
         else:
