@@ -405,7 +405,7 @@ class _TripScore:
     def add(self, ev: Evaluated, e: np.ndarray, t: np.ndarray) -> None:
         rec = self.rec
         for basis, pred in (("traction", e),
-                            ("battery", battery_j(rec.elapsed_s, rec.aux_power_w, e, t))):
+                            ("battery", battery_j(rec.elapsed_s, rec.aux_power_so_far_w, e, t))):
             tag = ev.name if basis == "traction" else f"battery_{ev.name}"
             final = self.finals[basis]
             if basis == "battery" or ev.traction_scored:

@@ -69,18 +69,22 @@ class Models:
 def battery_j(elapsed_s, aux_power_w, traction_trip_j, time_remaining_s):
     r"""Battery-basis trip energy [J]: :math:`E_{trip} + P_{aux} (t_{elapsed} + t_{remaining})`
     (:func:`ecp.dwell.battery_trip_energy_j`, with the mode's remaining time, dwell and extra
-    stops included, as the drive)."""
+    stops included, as the drive). ``aux_power_w`` [W]: a scalar or one value per sample; along
+    a recorded trip the power measured so far (:attr:`TripSeries.aux_power_so_far_w`), not the
+    trip's mean, which is known only at its end."""
     return battery_trip_energy_j(traction_trip_j, aux_power_w, elapsed_s, time_remaining_s)
 
 
 def calibration_rows(rec: TripSeries, model: Optional[LineModel], mode: PredictionMode,
                      length_m: float, ecp_variant: str = "paper"):
     """A trip's rows for :class:`ecp.intervals.ErrorQuantiles`, traction and battery basis:
-    ``(progress, predicted E_trip, final energy)`` each."""
+    ``(progress, predicted E_trip, final energy)`` each. The battery prediction takes the
+    auxiliary power measured so far (``rec.aux_power_so_far_w``), as the scorer and the bus
+    on-line do; the final battery energy the trip's own."""
     e, t = mode.predict(model, rec.samples(ecp_variant))
     progress = np.clip(rec.distance_m / length_m, 0.0, 1.0)
     return ((progress, e, rec.final_traction_j),
-            (progress, battery_j(rec.elapsed_s, rec.aux_power_w, e, t), rec.final_battery_j))
+            (progress, battery_j(rec.elapsed_s, rec.aux_power_so_far_w, e, t), rec.final_battery_j))
 
 
 def fitted_params(driver: DriverLimits, regen_limit_w: Optional[float] = None,

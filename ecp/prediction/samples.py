@@ -62,9 +62,15 @@ class Samples(NamedTuple):
 class TripSeries:
     """What the operator recorded of one completed trip, one value per sample (SI units).
 
-    ``distance_m`` is the ECP's matched distance from the route's start; ``aux_power_w`` the
-    BMS-measured auxiliary power (battery minus traction power, mean over the trip). The ECP
-    columns are the bus's own ECP's; ``*_adaptive`` those of an adaptive ECP run beside it.
+    ``distance_m`` is the ECP's matched distance from the route's start. ``aux_power_w`` [W] is
+    the BMS-measured auxiliary power (battery minus traction power) as a mean over the whole
+    trip: it makes the trip's battery energy (:attr:`final_battery_j`, the truth) and is not
+    known before the trip ends. ``aux_power_so_far_w`` [W], one value per sample, is what the
+    bus knows on-line: the mean of the measured auxiliary power over the samples up to and
+    including that one (sample 0: the first sample's value); the battery-basis predictions use
+    it. Left out, it is ``aux_power_w`` at every sample (a trip recorded without per-sample
+    power). The ECP columns are the bus's own ECP's; ``*_adaptive`` those of an adaptive ECP
+    run beside it.
     """
 
     line_id: str
@@ -79,6 +85,7 @@ class TripSeries:
     energy_trip_adaptive_j: Optional[np.ndarray] = None
     time_remaining_adaptive_s: Optional[np.ndarray] = None
     group: str = ""  #: the run (day) the trip belongs to: the unit of cross-fitting
+    aux_power_so_far_w: Optional[np.ndarray] = None
 
     def __post_init__(self) -> None:
         n = np.shape(self.time_s)
@@ -91,6 +98,11 @@ class TripSeries:
             raise InputError(f"TripSeries of line {self.line_id!r}: needs at least 2 samples")
         if not (np.isfinite(self.aux_power_w) and self.aux_power_w >= 0):
             raise InputError(f"TripSeries.aux_power_w: must be finite and >= 0, got {self.aux_power_w!r}")
+        so_far = (np.full(n, float(self.aux_power_w)) if self.aux_power_so_far_w is None
+                  else np.asarray(self.aux_power_so_far_w, float))
+        if so_far.shape != n or not np.all(np.isfinite(so_far) & (so_far >= 0)):
+            raise InputError(f"TripSeries.aux_power_so_far_w: needs {n[0]} finite values >= 0")
+        object.__setattr__(self, "aux_power_so_far_w", so_far)  # frozen: set once, here
 
     @property
     def elapsed_s(self) -> np.ndarray:
@@ -118,19 +130,25 @@ class TripSeries:
 
     @classmethod
     def from_trace(cls, g: pd.DataFrame, group: str = "") -> "TripSeries":
-        """From one trip's rows of a co-simulation trace (see :data:`RECORDED_COLUMNS`)."""
-        aux = float(np.mean(g["hv_power_true_w"].to_numpy() - g["traction_power_true_w"].to_numpy()))
+        """From one trip's rows of a co-simulation trace (see :data:`RECORDED_COLUMNS`): the
+        auxiliary power per sample is ``hv_power_true_w - traction_power_true_w`` [W]; its
+        trip mean is ``aux_power_w``, its running mean ``aux_power_so_far_w`` (both >= 0)."""
+        p_aux = g["hv_power_true_w"].to_numpy(float) - g["traction_power_true_w"].to_numpy(float)
+        aux = float(np.mean(p_aux))
+        so_far = np.maximum(np.cumsum(p_aux) / np.arange(1, p_aux.size + 1), 0.0)
         ada = {k: g[k].to_numpy(float) for k in ADAPTIVE_COLUMNS if k in g}
         return cls(str(g["line_id"].iloc[0]), g["time_s"].to_numpy(float),
                    g["distance_ecp_m"].to_numpy(float), g["speed_mps"].to_numpy(float),
                    g["mass_ecp_kg"].to_numpy(float), g["energy_consumed_j"].to_numpy(float),
                    g["energy_trip_j"].to_numpy(float), g["time_remaining_s"].to_numpy(float),
                    max(aux, 0.0), ada.get("energy_trip_adaptive_j"),
-                   ada.get("time_remaining_adaptive_s"), group)
+                   ada.get("time_remaining_adaptive_s"), group, so_far)
 
     @classmethod
     def from_samples(cls, line_id: str, s: dict, aux_power_w: float, group: str = "") -> "TripSeries":
-        """From a :meth:`scenarios.cosim.trips.TripLog.samples` dict."""
+        """From a :meth:`scenarios.cosim.trips.TripLog.samples` dict, which holds no power:
+        ``aux_power_w`` [W] is the one value the on-line dispatcher gives the modes (the bus's
+        steady auxiliary power), so ``aux_power_so_far_w`` is that value at every sample."""
         return cls(line_id, s["time_s"], s["distance_ecp_m"], s["speed_mps"], s["mass_kg"],
                    s["energy_consumed_j"], s["energy_trip_j"], s["time_remaining_s"],
                    float(aux_power_w), s.get("energy_trip_adaptive_j"),
