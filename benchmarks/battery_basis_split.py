@@ -35,16 +35,17 @@ def split(rec: TripSeries, g: pd.DataFrame, row, model, models, length_m: float)
     e, t = CALIBRATED.predict(model, x)
     t_dwell = DWELL_AUX.predict(model, x)[1][0] - x.time_remaining_s[0]
     t_extra = TRAFFIC_AWARE.predict(model, x)[1][0] - x.time_remaining_s[0]
-    b = battery_j(rec.elapsed_s, rec.aux_power_w, e, t)
+    b = battery_j(rec.elapsed_s, rec.aux_power_so_far_w, e, t)  # what the scorer predicts
     T = float(rec.elapsed_s[-1])
     aux = g["hv_power_true_w"].to_numpy() - g["traction_power_true_w"].to_numpy()
     _, hi = models.interval(CALIBRATED, "battery", b[:1], np.zeros(1))
     kwh = 1.0 / J_PER_KWH
     return dict(trip=g["trip_id"].iloc[0], T=T, t_pred0=t[0], t_ecp0=x.time_remaining_s[0],
                 t_dwell0=t_dwell, t_extra0=t_extra, aux_kw=rec.aux_power_w / 1e3,
+                aux_start_kw=rec.aux_power_so_far_w[0] / 1e3,
                 aux_first60_kw=aux[:60].mean() / 1e3,
                 trac_pred=e[0] * kwh, trac_true=rec.final_traction_j * kwh,
-                aux_pred=rec.aux_power_w * t[0] * kwh, aux_true=rec.aux_power_w * T * kwh,
+                aux_pred=rec.aux_power_so_far_w[0] * t[0] * kwh, aux_true=rec.aux_power_w * T * kwh,
                 batt_pred=b[0] * kwh, batt_true=rec.final_battery_j * kwh,
                 plant_terminal=row["energy_battery_true_kwh"], p90=hi[0] * kwh)
 
