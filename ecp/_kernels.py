@@ -254,3 +254,112 @@ def remaining_energy_states(d, seg_len, q, backward, forward, triangle, roll, su
                                   suffix_time, a2, indices[s], speeds[s], meff, aero, aux,
                                   cells, v0, sv, smax, f0, sf, tmax, nf1)[0]
     return out
+
+
+# ------------------------------------------------------------ the per-update entry points
+# What :class:`ecp.online.OnlineECP` calls each update. numba unboxes every array argument on
+# each call (about 0.7 us each on the 2-core test machine, more than an update's arithmetic),
+# so a route's tables come as the rows of one 2-D array. The per-segment terms that do not
+# depend on the mass (aero * v^2, c_r + grade, sqrt(1 + grade^2) and its inverse) are
+# computed once per route, and the rolling force where it is used, not for every segment of
+# every new mass; each is the same expression as in :func:`free_suffix` and
+# :func:`remaining_energy`, evaluated in the same order, so the numbers are the same bits
+# (tests/ecp/test_online.py holds them to those two kernels).
+
+#: Rows of the route table of :func:`remaining_energy_rows` (n = route points; per-segment
+#: rows padded with one trailing 0).
+(ROUTE_D, ROUTE_SEG_LEN, ROUTE_Q, ROUTE_BACKWARD, ROUTE_FORWARD, ROUTE_TRIANGLE,
+ ROUTE_SUFFIX_TIME) = range(7)
+#: Rows of the free-profile table of :func:`free_suffix_fill` (n - 1 = segments): speed,
+#: acceleration and time of the state-free profile, aero_coef * v^2, c_r + grade,
+#: 1 / sqrt(1 + grade^2) and sqrt(1 + grade^2) (the last three unused on a flat route).
+FREE_V, FREE_ACCEL, FREE_DT, FREE_AERO_V2, FREE_CR_GRADE, FREE_INV_SEC, FREE_SEC = range(7)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _rolling_force(free, k, flat, mg, roll_flat):
+    """The rolling (plus grade) force of segment ``k`` [N], as :func:`free_suffix`'s ``roll``."""
+    if flat:
+        return roll_flat
+    return mg * free[FREE_CR_GRADE, k] / free[FREE_SEC, k]
+
+
+@njit(cache=True, nogil=True)
+def free_suffix_fill(suffix, lo, hi, free, flat, mass, meff, cr, g_acc, aux,
+                     cells, v0, sv, smax, f0, sf, tmax, nf1):
+    """Fill ``suffix[lo:hi]`` of :func:`free_suffix`'s suffix sums [J] in place, continuing
+    the sum from ``suffix[hi]`` (already filled; 0 at the route's end).
+
+    The sum runs from the end backwards, so a suffix filled from ``hi`` down and extended
+    below ``hi`` later holds the bits of one filled in one pass: an update reads it only from
+    its matched point on, and a stopped bus registers a new mass every step."""
+    acc = suffix[hi]
+    mg = mass * g_acc
+    roll_flat = cr * mass * g_acc
+    meff_mass = meff * mass
+    for k in range(hi - 1, lo - 1, -1):
+        v = free[FREE_V, k]
+        f = meff_mass * free[FREE_ACCEL, k] + free[FREE_AERO_V2, k]
+        if flat:
+            f = f + roll_flat
+        else:
+            f = f + mg * free[FREE_CR_GRADE, k] * free[FREE_INV_SEC, k]
+        loss = _bilinear_loss(cells, v, f, v0, sv, smax, f0, sf, tmax, nf1)
+        acc += (f * v + loss + aux) * free[FREE_DT, k]
+        suffix[k] = acc
+
+
+@njit(cache=True, nogil=True)
+def remaining_energy_rows(route, free, suffix, flat, mass, a2, index, speed, meff, aero, cr,
+                          g_acc, aux, cells, v0, sv, smax, f0, sf, tmax, nf1):
+    """:func:`remaining_energy` on the rows of ``route`` (7, n) and ``free`` (7, n - 1), with
+    the mass's suffix sums (filled from ``index`` on) and ``mass`` [kg] for the rolling force;
+    ``meff`` is the effective mass factor times the mass [kg]."""
+    d = route[ROUTE_D]
+    n = d.size
+    if index >= n - 1:
+        return 0.0, 0.0
+    q = route[ROUTE_Q]
+    backward = route[ROUTE_BACKWARD]
+    mg = mass * g_acc
+    roll_flat = cr * mass * g_acc
+    v2 = speed * speed
+    d_i = d[index]
+    low_cone = min(v2, route[ROUTE_FORWARD, index])
+    run_min = np.inf
+    v_prev = speed
+    energy = 0.0
+    time = 0.0
+    for j in range(index + 1, n):
+        if q[j] < run_min:
+            run_min = q[j]
+        base = a2 * (d[j] - d_i)
+        env = min(a2 * d[j] + run_min, backward[j])
+        u = min(v2 + base, env)
+        if u < 0.0:
+            u = 0.0
+        v = math.sqrt(u)
+        k = j - 1
+        dd = route[ROUTE_SEG_LEN, k]
+        vsum = v_prev + v
+        dt = 2.0 * dd / vsum if vsum > 1e-12 else 2.0 * dd / 1e-12
+        if route[ROUTE_TRIANGLE, k] < dt:
+            dt = route[ROUTE_TRIANGLE, k]
+        vs = dd / dt
+        force = meff * ((v - v_prev) / dt) + aero * vs * vs + _rolling_force(free, k, flat, mg,
+                                                                             roll_flat)
+        loss = loss_map(cells, v0, sv, smax, f0, sf, tmax, nf1, vs, force)
+        energy += force * dd + (loss + aux) * dt
+        time += dt
+        if low_cone + base >= env:
+            return energy + suffix[j], time + route[ROUTE_SUFFIX_TIME, j]
+        v_prev = v
+    return energy, time
+
+
+@njit(cache=True, nogil=True)
+def track_rows(seg, s_min, s_max, x, y, s_pred, weight):
+    """:func:`track` with the segment table as the rows of ``seg`` (7, segments): x0, y0,
+    dx, dy, length, 1/length^2, start distance."""
+    return track(seg[0], seg[1], seg[2], seg[3], seg[4], seg[5], seg[6], s_min, s_max, x, y,
+                 s_pred, weight)

@@ -37,6 +37,9 @@ class SegmentTable:
     length_m: np.ndarray
     inv_len2: np.ndarray
     d0_m: np.ndarray
+    #: the seven arrays above as the rows of one (7, segments) array, for
+    #: :func:`ecp._kernels.track_rows` (one array argument instead of seven per fix)
+    rows: np.ndarray = None
 
 
 @lru_cache(maxsize=512)
@@ -46,7 +49,9 @@ def segment_table(route: Route) -> SegmentTable:
     dx, dy = np.diff(route.x_m), np.diff(route.y_m)
     length = np.hypot(dx, dy)
     inv = np.where(length > 0, 1.0 / np.maximum(length, 1e-12) ** 2, 0.0)
-    return SegmentTable(route.x_m[:-1], route.y_m[:-1], dx, dy, length, inv, route.distance_m[:-1])
+    rows = np.array([route.x_m[:-1], route.y_m[:-1], dx, dy, length, inv, route.distance_m[:-1]],
+                    dtype=float)
+    return SegmentTable(*rows, rows=rows)
 
 
 def _project(seg: SegmentTable, lo: int, hi: int, x: float, y: float):
@@ -120,9 +125,8 @@ class RouteTracker:
         s_pred = s_last + max(speed_mps, 0.0) * max(dt_s, 0.0)
         s_min = s_last - self.gps_noise_m
         # window: from s_min to lookahead_m beyond twice the predicted advance
-        k, l2, s = _kernels.track(seg.x0, seg.y0, seg.dx, seg.dy, seg.length_m, seg.inv_len2,
-                                  seg.d0_m, s_min, 2.0 * s_pred - s_last + self.lookahead_m,
-                                  x_m, y_m, s_pred, self.ALONG_TRACK_WEIGHT)
+        k, l2, s = _kernels.track_rows(seg.rows, s_min, 2.0 * s_pred - s_last + self.lookahead_m,
+                                         x_m, y_m, s_pred, self.ALONG_TRACK_WEIGHT)
         self.jumped = False
         if k >= 0 and l2 <= self.off_route_m ** 2:
             self.off_route = False

@@ -107,6 +107,8 @@ class OnlineECP:
                                  np.empty(0) if self._seg_grade is None else self._seg_grade)
         self._suffix_time = np.concatenate([np.cumsum(free_dt[::-1])[::-1], [0.0]])
         self._suffix_cache: "OrderedDict[float, tuple]" = OrderedDict()
+        self._route_rows = self._pack_route()
+        self._free_rows = self._pack_free(free_v, free_a, free_dt)
         self._mass: Optional[float] = initial_mass_kg
         self._mass_registered = False
         self._energy_j = 0.0
@@ -230,14 +232,15 @@ class OnlineECP:
         t = self.tables
         if index >= t.d_m.size - 1:
             return 0.0, 0.0
-        suffix, roll_n = self._mass_terms(mass_kg)
         p = self.params
         if self._kernel_loss is not None:
-            return _kernels.remaining_energy(
-                t.d_m, t.seg_len_m, t.q_m2ps2, t.backward_m2ps2, t.forward_m2ps2,
-                self._triangle_s, roll_n, suffix, self._suffix_time, t.accel2_mps2, int(index),
+            index = int(index)
+            return _kernels.remaining_energy_rows(
+                self._route_rows, self._free_rows, self._kernel_suffix(mass_kg, index),
+                self._seg_grade is None, float(mass_kg), t.accel2_mps2, index,
                 float(speed_mps), p.effective_mass_factor * mass_kg, p.aero_coef_kg_per_m,
-                p.aux_power_w, *self._kernel_loss)
+                p.rolling_coef, GRAVITY_MPS2, p.aux_power_w, *self._kernel_loss)
+        suffix, roll_n = self._mass_terms(mass_kg)
         return self._remaining_numpy(index, speed_mps, mass_kg, suffix, roll_n)
 
     def _remaining_numpy(self, index, speed_mps, mass_kg, suffix, roll_n) -> tuple[float, float]:
@@ -278,18 +281,10 @@ class OnlineECP:
     def _mass_terms(self, mass_kg: float):
         """Suffix sums of the state-free profile's segment energies, and the per-segment
         rolling (plus grade) force, for one mass; cached because the mass only changes at
-        stops."""
+        stops (the numpy path; the compiled one keeps only the sums,
+        :meth:`_kernel_suffix`)."""
         hit = self._suffix_cache.get(mass_kg)
         if hit is not None:
-            return hit
-        p = self.params
-        if self._kernel_loss is not None:
-            # a stopped bus registers a new (noisy) ECAS weight every step: one compiled pass
-            hit = _kernels.free_suffix(*self._free_kinematics, float(mass_kg),
-                                       p.effective_mass_factor, p.aero_coef_kg_per_m,
-                                       p.rolling_coef, GRAVITY_MPS2, p.aux_power_w,
-                                       *self._kernel_loss)
-            self._remember(mass_kg, hit)
             return hit
         t = self.tables
         e = segment_energy_j(t.d_m, self._free_speed, mass_kg, self.params, self._seg_grade)
@@ -302,6 +297,60 @@ class OnlineECP:
         hit = (suffix, roll)
         self._remember(mass_kg, hit)
         return hit
+
+    def _kernel_suffix(self, mass_kg: float, lo: int) -> np.ndarray:
+        """The suffix sums of the state-free profile's segment energies for one mass [J]
+        (n, the last 0), filled from point ``lo`` on; the cache holds
+        ``[suffix, filled_from]``.
+
+        A stopped bus registers a new (noisy) ECAS weight every step, and the sum from its
+        point to the route's end is all an update reads, so the rest is left until a point
+        before asks (the sum runs from the end backwards: extending it gives the same bits
+        as filling it in one pass)."""
+        hit = self._suffix_cache.get(mass_kg)
+        n = self._free_rows.shape[1]  # segments
+        lo = min(max(lo, 0), n)
+        if hit is None:
+            suffix = np.empty(n + 1)
+            suffix[n] = 0.0
+            hit = [suffix, n]
+            self._remember(mass_kg, hit)
+        if lo < hit[1]:
+            p = self.params
+            _kernels.free_suffix_fill(hit[0], lo, hit[1], self._free_rows, self._seg_grade is None,
+                                      float(mass_kg), p.effective_mass_factor, p.rolling_coef,
+                                      GRAVITY_MPS2, p.aux_power_w, *self._kernel_loss)
+            hit[1] = lo
+        return hit[0]
+
+    def _pack_route(self) -> np.ndarray:
+        """The route's tables that :func:`ecp._kernels.remaining_energy_rows` reads, as
+        the rows of one (7, n) array (per-segment rows padded with a trailing 0)."""
+        t = self.tables
+        rows = np.zeros((7, t.d_m.size))
+        for r, values in ((_kernels.ROUTE_D, t.d_m), (_kernels.ROUTE_SEG_LEN, t.seg_len_m),
+                          (_kernels.ROUTE_Q, t.q_m2ps2), (_kernels.ROUTE_BACKWARD, t.backward_m2ps2),
+                          (_kernels.ROUTE_FORWARD, t.forward_m2ps2),
+                          (_kernels.ROUTE_TRIANGLE, self._triangle_s),
+                          (_kernels.ROUTE_SUFFIX_TIME, self._suffix_time)):
+            rows[r, :values.size] = values
+        return rows
+
+    def _pack_free(self, free_v, free_a, free_dt) -> np.ndarray:
+        """The state-free profile's per-segment terms that do not depend on the mass, as the
+        rows of one (7, segments) array for :func:`ecp._kernels.free_suffix_fill` (the same
+        expressions as in :func:`ecp._kernels.free_suffix`)."""
+        rows = np.zeros((7, free_v.size))
+        rows[_kernels.FREE_V] = free_v
+        rows[_kernels.FREE_ACCEL] = free_a
+        rows[_kernels.FREE_DT] = free_dt
+        rows[_kernels.FREE_AERO_V2] = self.params.aero_coef_kg_per_m * free_v * free_v
+        g = self._seg_grade
+        if g is not None:
+            rows[_kernels.FREE_CR_GRADE] = self.params.rolling_coef + g
+            rows[_kernels.FREE_SEC] = np.sqrt(1.0 + g * g)
+            rows[_kernels.FREE_INV_SEC] = 1.0 / rows[_kernels.FREE_SEC]
+        return rows
 
     def _remember(self, mass_kg: float, hit: tuple) -> None:
         self._suffix_cache[mass_kg] = hit
@@ -322,7 +371,10 @@ class OnlineECP:
     def free_suffix_energy_j(self, mass_kg: float) -> np.ndarray:
         """Energy of the state-free profile from each point to the end at ``mass_kg`` [J]
         (suffix sums, one trailing 0; read-only view of the cached table)."""
-        view = self._mass_terms(float(mass_kg))[0].view()
+        mass_kg = float(mass_kg)
+        suffix = (self._kernel_suffix(mass_kg, 0) if self._kernel_loss is not None
+                  else self._mass_terms(mass_kg)[0])
+        view = suffix.view()
         view.flags.writeable = False
         return view
 

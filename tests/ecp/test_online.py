@@ -93,3 +93,65 @@ def test_a_bus_that_leaves_its_route_is_flagged(route):
     feed(o, 0, lon, lat)
     est = feed(o, 1, lon + 0.01, lat + 0.01)  # 1.3 km from here, 322 m from the nearest route part
     assert est.flag_bits & ECPFlag.OFF_ROUTE and est.offset_m > 300.0 and est.point_index == 0
+
+
+def _eager_remaining(o, index, speed_mps, mass_kg):
+    """E_remaining and the time to the end from a point, speed and mass, the eager way: the
+    whole suffix and rolling force of its mass in one pass (:func:`ecp._kernels.free_suffix`)
+    and the reference kernel :func:`ecp._kernels.remaining_energy`."""
+    from ecp import _kernels
+    from ecp.params import GRAVITY_MPS2
+    p, t = o.params, o.tables
+    if index >= t.d_m.size - 1:
+        return 0.0, 0.0
+    suffix, roll = _kernels.free_suffix(*o._free_kinematics, float(mass_kg),
+                                        p.effective_mass_factor, p.aero_coef_kg_per_m,
+                                        p.rolling_coef, GRAVITY_MPS2, p.aux_power_w,
+                                        *o._kernel_loss)
+    return _kernels.remaining_energy(t.d_m, t.seg_len_m, t.q_m2ps2, t.backward_m2ps2,
+                                     t.forward_m2ps2, o._triangle_s, roll, suffix, o._suffix_time,
+                                     t.accel2_mps2, index, speed_mps,
+                                     p.effective_mass_factor * mass_kg,
+                                     p.aero_coef_kg_per_m, p.aux_power_w, *o._kernel_loss)
+
+
+def _bits(values):
+    return np.asarray(values, float).view(np.int64)
+
+
+@pytest.mark.parametrize("graded", [False, True])
+def test_partial_suffix_and_packed_kernels_equal_the_eager_ones_bit_for_bit(route, graded):
+    """An update fills a new mass's suffix sums only from its matched point on and reads the
+    route's tables as rows of one array (issue 15): at every step of a drive whose bus
+    registers a new noisy ECAS weight at every standing step (as the plant's sensor does), on
+    a flat and on a graded route, its E_remaining and time to the end are the bits of the
+    eager computation; and a suffix filled late from a far point, then extended backwards,
+    equals one filled in one pass."""
+    if graded:
+        s = route.distance_m / route.distance_m[-1]
+        route = ecp.Route(route.distance_m, route.speed_limit_mps, route.curvature_per_m,
+                          route.is_stop, grade=0.03 * np.sin(6.0 * np.pi * s),
+                          x_m=route.x_m, y_m=route.y_m, lon_deg=route.lon_deg,
+                          lat_deg=route.lat_deg, projection=route.projection)
+    trace = drive_trace(route, P, slowdowns=[Slowdown(2000.0, 2300.0, 3.0)], dwell_s=30.0, seed=3)
+    rng = np.random.default_rng(5)
+    still = trace["standstill"].to_numpy(bool)
+    trace.loc[still, "mass_ecas_kg"] += rng.normal(0.0, 40.0, int(still.sum()))
+    o = ecp.OnlineECP(route, P)
+    got, want = [], []
+    for row in trace.itertuples(index=False):
+        est = o.update(row.time_s, row.lon_deg, row.lat_deg, row.speed_mps, row.voltage_v,
+                       row.current_a, row.mass_ecas_kg, row.standstill, row.kneeling,
+                       row.pedal_pressed)
+        got.append((est.energy_remaining_j, est.time_remaining_s))
+        want.append(_eager_remaining(o, est.point_index, est.speed_mps, est.mass_kg))
+    assert len({e for e in trace["mass_ecas_kg"][still]}) > 40  # many masses, each filled late
+    np.testing.assert_array_equal(_bits(got), _bits(want))
+    late = ecp.OnlineECP(route, P)
+    far = route.n_points - 40
+    late.remaining(far, 5.0, 15321.5)  # fills the sums from point `far` only
+    for k in (far - 1, 700, 3, 0):  # each extends them backwards
+        np.testing.assert_array_equal(_bits(late.remaining(k, 4.0, 15321.5)),
+                                      _bits(_eager_remaining(late, k, 4.0, 15321.5)))
+    eager = ecp.OnlineECP(route, P).free_suffix_energy_j(15321.5)
+    np.testing.assert_array_equal(_bits(late.free_suffix_energy_j(15321.5)), _bits(eager))
