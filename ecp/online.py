@@ -108,6 +108,9 @@ class OnlineECP:
         self._suffix_time = np.concatenate([np.cumsum(free_dt[::-1])[::-1], [0.0]])
         self._suffix_cache: "OrderedDict[float, tuple]" = OrderedDict()
         self._route_rows = self._pack_route()
+        if self._kernel_loss is not None:  # the constant tail of the kernel's arguments
+            self._kernel_consts = (params.aero_coef_kg_per_m, params.rolling_coef, GRAVITY_MPS2,
+                                   params.aux_power_w) + self._kernel_loss
         self._free_rows = self._pack_free(free_v, free_a, free_dt)
         self._mass: Optional[float] = initial_mass_kg
         self._mass_registered = False
@@ -117,6 +120,8 @@ class OnlineECP:
         self._speed = 0.0
         self._index = 0
         self._distance = float(route.distance_m[0])
+        self._start_m = self._distance  # constants of the trip, read every update
+        self._last_point = route.n_points - 1
         self._end_m = float(route.distance_m[-1])
         self.last: Optional[ECPEstimate] = None
 
@@ -202,10 +207,10 @@ class OnlineECP:
                 self._index, self._distance = m.index, m.distance_m
                 to_go = self._end_m - m.distance_m
                 if to_go <= _ARRIVED_M or (standstill and to_go <= _ARRIVED_STANDING_M):
-                    self._index = self.route.n_points - 1
+                    self._index = self._last_point
 
         remaining, time_left = self.remaining(self._index, self._speed, self._mass)
-        self.last = ECPEstimate(time_s, self._index, self._distance - float(self.route.distance_m[0]),
+        self.last = ECPEstimate(time_s, self._index, self._distance - self._start_m,
                                 offset, self._speed, self._mass, self._energy_j, remaining,
                                 self._energy_j + remaining, time_left, int(flags))
         return self.last
@@ -229,17 +234,15 @@ class OnlineECP:
             check_mass_kg(mass_kg, "OnlineECP.remaining")
             raise InputError(f"OnlineECP.remaining: speed_mps must be finite and in "
                              f"[0, {MAX_SPEED_MPS:g}] m/s, got {speed_mps!r}")
-        t = self.tables
-        if index >= t.d_m.size - 1:
+        if index >= self._last_point:
             return 0.0, 0.0
-        p = self.params
         if self._kernel_loss is not None:
             index = int(index)
             return _kernels.remaining_energy_rows(
                 self._route_rows, self._free_rows, self._kernel_suffix(mass_kg, index),
-                self._seg_grade is None, float(mass_kg), t.accel2_mps2, index,
-                float(speed_mps), p.effective_mass_factor * mass_kg, p.aero_coef_kg_per_m,
-                p.rolling_coef, GRAVITY_MPS2, p.aux_power_w, *self._kernel_loss)
+                self._seg_grade is None, float(mass_kg), self.tables.accel2_mps2, index,
+                float(speed_mps), self.params.effective_mass_factor * mass_kg,
+                *self._kernel_consts)
         suffix, roll_n = self._mass_terms(mass_kg)
         return self._remaining_numpy(index, speed_mps, mass_kg, suffix, roll_n)
 
