@@ -335,7 +335,9 @@ def _with_modes(trips: pd.DataFrame, history: pd.DataFrame, specs, out: Path,
         for pre in INTERVAL_PREFIXES:
             cols.cols.setdefault(f"{pre}p90_covers_start", np.full(len(trips), np.nan))
         cols.put("n_calibration_trips", (trips["traffic"] == level).to_numpy(), models.n_calibration)
-    return trips.assign(**cols.cols)
+    # one concat, not one insert per column: the table has a few hundred scored columns
+    added = pd.DataFrame(cols.cols, index=trips.index)
+    return pd.concat([trips.drop(columns=added.columns, errors="ignore"), added], axis=1)
 
 
 def _history_trips(out: Path, history: pd.DataFrame) -> list[TripSeries]:
