@@ -181,14 +181,10 @@ class OwnPace:
 
     Notes
     -----
-    With :math:`t_e` the time since departure, :math:`ar t_e(d)` the line's trips' mean
+    With :math:`t_e` the time since departure, :math:`\bar t_e(d)` the line's trips' mean
     time to the same distance (:attr:`LineModel.usual_elapsed_s`) and :math:`k` the prior
-    evidence :data:`PACE_PRIOR_S`:
-    :math:`
-ho = (t_e + k) / (ar t_e(d) + k)`, clipped to
-    :math:`[1/3, 3]`, and :math:`T \mathrel{*}= 
-ho`. At departure :math:`
-ho = 1`: the
+    evidence :data:`PACE_PRIOR_S`: :math:`\rho = (t_e + k) / (\bar t_e(d) + k)`, clipped to
+    :math:`[1/3, 3]`, and :math:`T \mathrel{*}= \rho`. At departure :math:`\rho = 1`: the
     trip has shown nothing yet. Samples without ``elapsed_s`` or a line model without trips
     are left as they are. Reads only the trip's past (its elapsed time and distance now).
     """
