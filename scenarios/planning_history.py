@@ -12,19 +12,24 @@ parked draw) into ``--out`` (default ``out/history``); :func:`load_history` read
 The main job (``[planning] energy_source = "history"``) calls :func:`cached_history`: the history
 of the scenario as it stands (every key but the seed and ``energy_source``, and ``--until``) lives
 in ``<cache>/history/<hash>/`` (``$EBUS_CACHE``, default ``~/.cache/ebus-testbed``, as the
-networks); it is simulated once (``history_days`` static SUMO days) and read back afterwards.
-Delete the directory to rebuild it (the hash does not include the code version).
+networks); it is simulated once (``history_days`` static SUMO days, one process per core) and
+read back afterwards. ``energy_source = "history"`` is the default, so the first run of a
+scenario pays for its history. The hash includes the simulating code (:func:`code_digest`).
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import fcntl
 import hashlib
 import json
+import os
 import shutil
 import sys
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from pathlib import Path
 from typing import Callable
 
@@ -51,18 +56,24 @@ def history_seeds(n_days: int, base: int = HISTORY_SEED_BASE) -> tuple[int, ...]
 DayRunner = Callable[[Scenario, Path, "str | None"], tuple[pd.DataFrame, pd.DataFrame, float]]
 
 
-def simulate_history(scenario, seeds, out: Path, until: str | None, run_day: DayRunner) -> PlanningHistory:
-    """Run one ordinary day per seed (static mode, ECP planning) and collect the history."""
+def simulate_history(scenario, seeds, out: Path, until: str | None, run_day: DayRunner,
+                     workers: int = 1) -> PlanningHistory:
+    """Run one ordinary day per seed (static mode, ECP planning) and collect the history.
 
+    ``workers`` > 1 runs the days in that many spawned processes (one SUMO each); the history
+    is the same as with one (the days are collected in seed order)."""
     ecp_planning = dataclasses.replace(scenario.planning, energy_source="ecp")
-    trips, parked = [], []
-    for seed in seeds:
-        day = dataclasses.replace(scenario.replace(seed=int(seed)), planning=ecp_planning)
-        per_trip, soc, capacity_j = run_day(day, out / f"seed_{seed}", until)
-        trips.append(trips_from_day(per_trip))
-        rule = scenario.parked
-        parked.append(parked_power_from_soc(soc, capacity_j,
-                                            rule.keep_warm_s if rule.rule == "operator" else None))
+    days = [(dataclasses.replace(scenario.replace(seed=int(seed)), planning=ecp_planning),
+             out / f"seed_{seed}", until) for seed in seeds]
+    if workers > 1 and len(days) > 1:
+        with ProcessPoolExecutor(min(workers, len(days)), mp_context=get_context("spawn")) as pool:
+            results = list(pool.map(run_day, *zip(*days)))
+    else:
+        results = [run_day(*day) for day in days]
+    rule = scenario.parked
+    keep_warm_s = rule.keep_warm_s if rule.rule == "operator" else None
+    trips = [trips_from_day(per_trip) for per_trip, _, _ in results]
+    parked = [parked_power_from_soc(soc, capacity_j, keep_warm_s) for _, soc, capacity_j in results]
     return PlanningHistory(pd.concat(trips, ignore_index=True), float(sum(parked) / len(parked)),
                            tuple(int(s) for s in seeds))
 
@@ -96,26 +107,37 @@ def history_key(scenario: Scenario, until: str | None, code: str | None = None) 
 
 
 def cached_history(scenario: Scenario, until: str | None, run_day: DayRunner,
-                   cache_dir=None, progress=print) -> tuple[PlanningHistory, Path, float]:
+                   cache_dir=None, progress=print, workers: int | None = None
+                   ) -> tuple[PlanningHistory, Path, float]:
     """The scenario's planning history from the cache, simulated first if absent.
 
     Returns (history, its directory, seconds spent simulating it now: 0 when read from the cache).
     The days run in a temporary sibling and are moved into place complete: a killed build leaves
-    no half history behind.
+    no half history behind. Processes that ask for the same history at once (the runs of a
+    sweep) take turns on a lock file beside it: one simulates, the others then read it.
+    ``workers``: processes for the days (default: one per core, at most one per day).
     """
     where = cache_root(cache_dir) / "history" / history_key(scenario, until)
-    if (where / "history.json").is_file():
-        return load_history(where), where, 0.0
+    where.parent.mkdir(parents=True, exist_ok=True)
+    with open(where.parent / f"{where.name}.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes, also on a crash
+        if (where / "history.json").is_file():
+            return load_history(where), where, 0.0
+        return _build_history(scenario, until, run_day, where, progress,
+                              workers if workers is not None else (os.cpu_count() or 1))
+
+
+def _build_history(scenario, until, run_day, where: Path, progress, workers: int):
     seeds = history_seeds(scenario.planning.history_days)
     progress(f"planning history: simulating {len(seeds)} ordinary day(s), seeds {seeds[0]}-{seeds[-1]}, "
              f"into {where} (once; cached)")
     t0 = time.perf_counter()
-    where.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=where.name + ".", dir=where.parent))
     try:
-        history = simulate_history(scenario, seeds, tmp / "days", until, run_day)
+        history = simulate_history(scenario, seeds, tmp / "days", until, run_day, workers)
         save_history(history, tmp)
         shutil.rmtree(tmp / "days", ignore_errors=True)  # the days' outputs are not needed again
+        shutil.rmtree(where, ignore_errors=True)  # an incomplete directory left by hand
         tmp.rename(where)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -153,7 +175,8 @@ def main(argv=None) -> int:
         scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
         from scenarios.app import history_day  # app imports this module (a cycle)
 
-        history = simulate_history(scenario, history_seeds(args.days), args.out, args.until, history_day)
+        history = simulate_history(scenario, history_seeds(args.days), args.out, args.until, history_day,
+                                   workers=os.cpu_count() or 1)
         save_history(history, args.out)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -34,9 +34,11 @@ class StaticPlanConfig:
     charge_credit_eur_per_kwh credits every planned kWh charged, so plans charge whenever a window
     is cheaper than the credit instead of to the minimum (None: the tariff's highest price over the
     chargers' lowest efficiency, i.e. charge as much as the windows allow; 0: to the minimum).
-    energy_source "ecp" plans on the ECP's empty-road energies of the scenario; "history" on a
-    planning history's percentiles (:mod:`scheduler.history`): running_time_percentile,
-    energy_percentile of the line's trips in the trip's time band, parked draw from the history.
+    energy_source "history" (default) plans on a planning history's percentiles
+    (:mod:`scheduler.history`): running_time_percentile, energy_percentile of the line's trips in the trip's time band, parked draw from the history;
+    "ecp" on the ECP's empty-road energies of the scenario times ``safety_margin``. Planning code
+    itself never reads a history: the main job (:func:`scenarios.app.prepare`) applies it to the
+    instance before planning.
     """
 
     safety_margin: float = 1.15
@@ -52,7 +54,9 @@ class StaticPlanConfig:
     method: str = "auto"
     parked_power_w: float = 0.0
     charge_credit_eur_per_kwh: float | None = None
-    energy_source: str = "ecp"
+    # the default is the planning history (issue 12): plans from simulated ordinary days, as an
+    # operator plans from the running times and energies of the days before
+    energy_source: str = "history"
     running_time_percentile: float = 85.0
     energy_percentile: float = 95.0
     # large-neighbourhood search (scheduler.lns), the planner above milp_max_trips: the iteration

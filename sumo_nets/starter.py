@@ -109,7 +109,9 @@ def starter_scenario(ctx: dict) -> tuple[str, dict]:
             "reserve_soc = 0.20", "initial_soc = 0.90", f"min_turnaround_min = {_TURNAROUND_MIN}", "",
             "[[chargers]]", 'id = "T-1"', f'location = "{plan.terminal}"   # ' + ("the depot" if several else "the shared terminal"),
             "power_kw = 150.0", f"points = {min(4, len(lines))}", "",
-            "[planning]", "safety_margin = 1.15", 'method = "auto"', "milp_time_limit_s = 30.0", "",
+            "[planning]",
+            'energy_source = "history"   # plan on simulated ordinary days (3 extra SUMO days on the first run, cached)',
+            "safety_margin = 1.15", 'method = "auto"', "milp_time_limit_s = 30.0", "",
             "[outputs]", "trace_every_s = 1.0", "plots = true", ""]
     info = {"first_departure": format_hhmm(first), "until_one_hour_after": format_hhmm(first + 3600.0),
             "service_start": format_hhmm(start), "service_end": format_hhmm(end), "buses": buses, "spares": spares,

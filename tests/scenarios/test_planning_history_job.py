@@ -1,14 +1,20 @@
 """[planning] energy_source = "history" in the main job: a cached history of ordinary SUMO days
 with seeds disjoint from the evaluated day, planned and dispatched on (a real, short run)."""
 import json
+from pathlib import Path
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from ecp.errors import InputError
 from scenarios.app import prepare
 from scenarios.config import default_scenario
-from scenarios.planning_history import HISTORY_SEED_BASE, history_key
+from scenarios.planning_history import HISTORY_SEED_BASE, history_key, load_history
+from scheduler.plan import StaticPlanConfig
+from tests._scenarios import history_in_a_process
 from scheduler.run import main
 
 UNTIL = "06:06"  # X1 06:00, X2 06:05, X3 06:00
@@ -28,7 +34,7 @@ def test_history_is_simulated_once_then_read_from_the_cache():
     again = prepare(scenario(seed=2), UNTIL)  # another seed: same history
     assert again.history["simulated_now_s"] == 0.0 and again.history["dir"] == first.history["dir"]
     # the plan is made on the history's percentiles, not the ECP's empty-road energies
-    ecp = prepare(default_scenario(), UNTIL)
+    ecp = prepare(default_scenario().replace(**{"planning.energy_source": "ecp"}), UNTIL)
     e_hist = first.instance.timetable.column("planned_energy_j")
     assert not np.allclose(e_hist, ecp.instance.timetable.column("planned_energy_j"))
     assert first.plan.parked_power_w == pytest.approx(first.history["parked_power_w"])
@@ -59,7 +65,9 @@ def test_an_evaluated_seed_inside_the_history_is_refused():
 def test_the_main_job_runs_on_a_history_from_a_scenario_file(tmp_path):
     from scenarios.config import DEFAULT_PATH
 
-    text = DEFAULT_PATH.read_text().replace("[planning]\n", '[planning]\nenergy_source = "history"\nhistory_days = 1\n')
+    text = DEFAULT_PATH.read_text()
+    assert 'energy_source = "history"' in text  # the built-in scenario's default, written out
+    text = text.replace("history_days = 3", "history_days = 1")
     text = text.replace("parked_power_kw = 17.0", "parked_power_kw = 0.0")  # the scenario of the first test
     path = tmp_path / "history.toml"
     path.write_text(text)
@@ -70,3 +78,25 @@ def test_the_main_job_runs_on_a_history_from_a_scenario_file(tmp_path):
     rec = json.loads((out / "scenario.json").read_text())
     assert rec["planning_history"]["seeds"] == [HISTORY_SEED_BASE]
     assert rec["planning_history"]["simulated_now_s"] == 0.0  # built by the first test
+
+
+def test_the_history_is_the_default_plan_source():
+    assert StaticPlanConfig().energy_source == "history"
+    assert default_scenario().planning.energy_source == "history"
+
+
+def test_two_runs_asking_at_once_simulate_one_history_whose_parallel_days_equal_days_in_turn(tmp_path):
+    # two runs of a sweep starting together: one simulates (its two days in two processes of
+    # its own), the other waits on the lock and reads the result
+    two = scenario(**{"planning.history_days": 2})
+    with ProcessPoolExecutor(2, mp_context=get_context("spawn")) as pool:
+        got = list(pool.map(history_in_a_process, [two, two], [UNTIL, UNTIL], [str(tmp_path)] * 2))
+    (where_a, spent_a), (where_b, spent_b) = got
+    assert where_a == where_b and sorted([spent_a == 0.0, spent_b == 0.0]) == [False, True]
+    assert [p.name for p in (tmp_path / "history").iterdir() if p.is_dir()] == [Path(where_a).name]
+    par = load_history(Path(where_a))
+    # seed 10000 alone, in one process: the first test's history (read back from the cache)
+    one = load_history(Path(prepare(scenario(), UNTIL).history["dir"]))
+    assert par.seeds == (HISTORY_SEED_BASE, HISTORY_SEED_BASE + 1)
+    assert len(one.trips) == 3 and len(par.trips) == 6  # three trips a day, in seed order
+    pd.testing.assert_frame_equal(par.trips.iloc[:3].reset_index(drop=True), one.trips)

@@ -36,6 +36,7 @@ modes = ["static"]
 
 [set]
 "outputs.trace_every_s" = 10.0
+"planning.energy_source" = "ecp"  # no planning history: one SUMO day per run
 """
 VOLATILE = ("wall_time_s", "run_wall_s")  # timings differ between runs, nothing else may
 

@@ -6,7 +6,9 @@ import pandas as pd
 import pytest
 
 from scheduler.metrics import SUMMARY_KEYS
+from scenarios.config import DEFAULT_PATH
 from scheduler.run import main
+from tests._scenarios import ecp_planned
 
 pytestmark = pytest.mark.sumo
 
@@ -22,7 +24,11 @@ def layovers_s(trips: pd.DataFrame) -> np.ndarray:
 @pytest.fixture(scope="module")
 def out(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    assert main(["--until", "06:20", "--out", str(out)]) == 0
+    # the built-in day planned on the ECP: its default planning history would add three SUMO days
+    # (the history in the main job is tests/scenarios/test_planning_history_job.py)
+    ecp = out.parent / "default_ecp.toml"
+    ecp.write_text(ecp_planned(DEFAULT_PATH.read_text()))
+    assert main(["--scenario", str(ecp), "--until", "06:20", "--out", str(out)]) == 0
     return out
 
 
@@ -88,9 +94,7 @@ def test_malformed_scenario_file(tmp_path, capsys):
 @pytest.mark.parametrize("mode, plan_on, until, probe", [("calibrated", "p90", "07:00", True),
                                                          ("adaptive", "point", "06:20", False)])
 def test_the_dispatcher_runs_on_every_prediction_mode(mode, plan_on, until, probe, tmp_path):
-    from scenarios.config import DEFAULT_PATH
-
-    text = DEFAULT_PATH.read_text().replace('prediction_mode = "paper"', f'prediction_mode = "{mode}"')
+    text = ecp_planned(DEFAULT_PATH.read_text()).replace('prediction_mode = "paper"', f'prediction_mode = "{mode}"')
     text = text.replace("probe_speeds = false", f"probe_speeds = {str(probe).lower()}")
     text = text.replace("[dynamic]\n", f'[dynamic]\nplan_on = "{plan_on}"\n')
     path = tmp_path / "modes.toml"

@@ -18,10 +18,19 @@ import pytest
 
 from sumo_nets.__main__ import main
 from sumo_nets.build import build_network
+from tests._scenarios import ecp_planned
 
 pytestmark = pytest.mark.sumo
 
 LAT0, LON0, DLAT, DLON = 60.170, 24.930, 0.0018, 0.0036  # about 200 m x 200 m cells
+
+
+def ecp_copy(scenario_toml: Path) -> Path:
+    """The imported scenario beside itself, planned on the ECP (its default planning history
+    would add three SUMO days to these end-to-end runs)."""
+    out = scenario_toml.with_name("scenario_ecp.toml")
+    out.write_text(ecp_planned(scenario_toml.read_text()))
+    return out
 
 
 def _node_id(r: int, c: int) -> int:
@@ -168,7 +177,7 @@ def test_starter_scenario_runs_and_serves_trips(city):
     assert scen.lines[0].line_id == "1" and scen.chargers[0].location == "gtfsE1"
     assert [(b.start_s / 3600, b.headway_s) for b in scen.lines[0].headways] == [(7, 1200.0), (8, 600.0), (9, 1200.0)]
     run = base / "run"
-    proc = subprocess.run([sys.executable, "-m", "scheduler.run", "--scenario", str(out / "scenario.toml"),
+    proc = subprocess.run([sys.executable, "-m", "scheduler.run", "--scenario", str(ecp_copy(out / "scenario.toml")),
                            "--until", "07:30", "--mode", "static", "--out", str(run)],
                           capture_output=True, text=True, cwd=Path(__file__).resolve().parents[2])
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -197,7 +206,7 @@ def test_two_terminals_a_depot_and_deadheads_from_a_feed(tmp_path):
     rep = json.loads((out / "import_report.json").read_text())["scenario"]
     assert sorted(rep["terminals"]) == sorted(terminals.values()) and rep["depot"] == scen.fleet.depot
     run = tmp_path / "run"
-    proc = subprocess.run([sys.executable, "-m", "scheduler.run", "--scenario", str(out / "scenario.toml"),
+    proc = subprocess.run([sys.executable, "-m", "scheduler.run", "--scenario", str(ecp_copy(out / "scenario.toml")),
                            "--until", "07:35", "--out", str(run)],
                           capture_output=True, text=True, cwd=Path(__file__).resolve().parents[2])
     assert proc.returncode == 0, proc.stderr[-2000:]

@@ -19,7 +19,8 @@ pytestmark = pytest.mark.skipif(
 def scenario():
     from scenarios.config import load_scenario
 
-    return load_scenario(REPO / "scenarios" / "monaco.toml")
+    # planned on the ECP: the default planning history would add three SUMO days of Monaco
+    return load_scenario(REPO / "scenarios" / "monaco.toml").replace(**{"planning.energy_source": "ecp"})
 
 
 def test_plan_needs_the_fleet_the_file_names(scenario):

@@ -13,7 +13,7 @@ from scenarios.config import default_scenario
 def depot_day(tmp_path_factory):
     """The default morning's first three departures, the depot at stop S12 (on X1/X2, about
     0.8 km from the terminal ADL, where the charger is); static mode."""
-    s = default_scenario()
+    s = default_scenario().replace(**{"planning.energy_source": "ecp"})  # the ECP's plan: no planning history to simulate
     s = dataclasses.replace(s, fleet=dataclasses.replace(s.fleet, depot="S12"))
     out = tmp_path_factory.mktemp("depot") / "run"
     summaries, trips, instance, plan = run_scenario(s, out, modes=("static",), until="06:06")

@@ -52,7 +52,7 @@ def test_planned_parked_energy_matches_the_rule():
 @pytest.fixture(scope="module")
 def short_day(tmp_path_factory):
     """The default morning's first three departures (06:00-06:05): 7 of the 10 buses stand all day."""
-    prep = prepare(default_scenario(), until="06:06")
+    prep = prepare(default_scenario().replace(**{"planning.energy_source": "ecp"}), until="06:06")  # no history to simulate
     return prep, run_mode("static", prep, tmp_path_factory.mktemp("parked"))
 
 
