@@ -5,7 +5,7 @@ the large day of benchmarks/replan.py). ``--day tight`` (default) makes it energ
 2.5 kWh/km on 150 kWh packs, so a bus needs a terminal charge every round trip and the
 best-fit heuristic runs buses flat; ``--day moderate`` 1.8 kWh/km on 150 kWh (a bus needs one
 longer charge in the day); ``--day base`` keeps 1.3 kWh/km on 288 kWh packs. Prints
-trips, the lower bound (max of overlap and energy bounds), fleet and seconds of the
+trips, the lower bounds (overlap, energy and chain, ``scheduler.bounds``) and their max, fleet and seconds of the
 large-neighbourhood search (``scheduler.lns``) and of the best-fit heuristic measured in the
 same run, the gaps to the bound in percent, and whether the search met the issue-15 goal
 (within 5 % of the bound in at most 60 s).
@@ -66,7 +66,10 @@ def main(argv=None) -> int:
     out = {
         "benchmark": "large_day", "day": args.day, "trips": len(day.timetable),
         "lower_bound": bound, "lower_bound_overlap": plan.lower_bound.overlap,
-        "lower_bound_energy": plan.lower_bound.energy,
+        "lower_bound_energy": plan.lower_bound.energy, "lower_bound_chain": plan.lower_bound.chain,
+        "gap_percent_against_overlap_and_energy": round(
+            100.0 * (plan.fleet_size - max(plan.lower_bound.overlap, plan.lower_bound.energy))
+            / max(plan.lower_bound.overlap, plan.lower_bound.energy), 2),
         "lns": {"fleet": plan.fleet_size, "method": plan.method, "seconds": round(t_lns, 2),
                 "gap_percent": round(gap, 2), "iterations": args.iterations, "seed": args.seed,
                 "violations": len(check_plan(plan, day, cfg.min_charge_s))},

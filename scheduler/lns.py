@@ -39,6 +39,7 @@ heuristic's plan where that has fewer buses. Plans are checked by the independen
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import time
 
 import numpy as np
@@ -48,7 +49,7 @@ from scheduler.bounds import fleet_lower_bound
 from scheduler.connections import TripArrays, connect, start_energy_lower_bound
 from scheduler.heuristic import solve_heuristic
 from scheduler.model import Instance
-from scheduler.plan import Block, ChargingSlot, Plan, StaticPlanConfig, planning_energy
+from scheduler.plan import Block, ChargingSlot, FleetLowerBound, Plan, StaticPlanConfig, planning_energy
 
 #: relative noise on the idle times that rank the insertions of a repair
 _NOISE = 0.5
@@ -342,7 +343,8 @@ def solve_lns(instance: Instance, config: StaticPlanConfig = StaticPlanConfig())
     rng = np.random.default_rng(config.lns_seed)
     best = search.snapshot()
     best_score = current = _score(search.blocks)
-    lower = fleet_lower_bound(instance, search.energy).value
+    bound = fleet_lower_bound(instance, search.energy, search.ta, config.min_charge_s)
+    lower = bound.value
     for _ in range(config.lns_iterations):
         if best_score[0] <= lower or time.perf_counter() - t0 > config.lns_time_limit_s:
             break
@@ -363,11 +365,11 @@ def solve_lns(instance: Instance, config: StaticPlanConfig = StaticPlanConfig())
     search.restore(best)
     heuristic = solve_heuristic(instance, config)
     if heuristic.fleet_size < len(search.blocks):  # the best-fit plan is the floor of this one
-        return heuristic
-    return _plan(search, time.perf_counter() - t0)
+        return dataclasses.replace(heuristic, lower_bound=bound)  # with the chain bound found here
+    return _plan(search, time.perf_counter() - t0, bound)
 
 
-def _plan(search: _Search, seconds: float) -> Plan:
+def _plan(search: _Search, seconds: float, bound: FleetLowerBound) -> Plan:
     inst, cfg = search.inst, search.cfg
     trips = inst.timetable.trips
     order = sorted(range(len(search.blocks)), key=lambda b: search.dep[search.blocks[b][0]])
@@ -379,5 +381,5 @@ def _plan(search: _Search, seconds: float) -> Plan:
                   for ch, s, e, added, before in search.slots[b]]
     fleet = len(blocks)
     return Plan(tuple(blocks), tuple(slots), "lns", "feasible", seconds,
-                fleet_lower_bound(inst, search.energy), cfg.safety_margin,
+                bound, cfg.safety_margin,
                 float(fleet * cfg.fleet_weight_eur), cfg.arrival_buffer_soc, cfg.parked_power_w)

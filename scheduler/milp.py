@@ -179,5 +179,5 @@ def solve_milp(instance: Instance, config: StaticPlanConfig = StaticPlanConfig()
                                           start, start + q / float(arcs["charge_rate_w"][a]), q))
     status = "optimal" if res.status == 0 else "limit"  # node or time limit: best found
     return Plan(tuple(blocks), tuple(slots), "milp", status, time.perf_counter() - t0,
-                fleet_lower_bound(instance, energy_j), config.safety_margin, float(res.fun), config.arrival_buffer_soc,
+                fleet_lower_bound(instance, energy_j, ta, config.min_charge_s), config.safety_margin, float(res.fun), config.arrival_buffer_soc,
                 config.parked_power_w, config.parked_rule, config.parked_rewarm_j)

@@ -127,12 +127,15 @@ class Block:
 
 @dataclass(frozen=True)
 class FleetLowerBound:
+    """Lower bounds on the fleet (:mod:`scheduler.bounds`); chain 0 where it was not computed."""
+
     overlap: int
     energy: int
+    chain: int = 0
 
     @property
     def value(self) -> int:
-        return max(self.overlap, self.energy)
+        return max(self.overlap, self.energy, self.chain)
 
 
 @dataclass(frozen=True)
