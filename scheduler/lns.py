@@ -31,8 +31,10 @@ The charger plugs are a shared resource: every block's slots are held in a per-c
 per-second count of plugs in use (a conservative discretisation: slots that overlap in time
 always share a second), and a slot is taken only where fewer than ``points`` are in use. The
 iteration budget (``lns_iterations``) fixes the result for a seed (``lns_seed``);
-``lns_time_limit_s`` only cuts a run short on a slow machine. The result is the best-fit
-heuristic's plan where that has fewer buses. Plans are checked by the independent
+``lns_time_limit_s`` only cuts a run short on a slow machine; the search also stops once the
+fleet reaches the lower bound (:func:`scheduler.bounds.fleet_lower_bound` with the chain bound,
+computed once and carried by the plan). The result is the best-fit heuristic's plan where that
+has fewer buses. Plans are checked by the independent
 :func:`scheduler.plan.check_plan` in the tests.
 """
 

@@ -63,6 +63,7 @@ def test_tight_days_are_feasible_and_no_worse_than_the_heuristic(seed, points):
     # every trip once, connections, turnaround, energy and plugs, re-simulated independently
     assert check_plan(plan, inst, cfg.min_charge_s) == []
     assert plan.lower_bound.value <= plan.fleet_size <= solve_heuristic(inst, cfg).fleet_size
+    assert 1 <= plan.lower_bound.chain <= plan.fleet_size  # the search computes the chain bound
 
 
 def test_the_same_seed_gives_the_same_plan():
