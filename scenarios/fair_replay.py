@@ -6,7 +6,7 @@ The scenario's instance and static plan (:func:`scenarios.app.prepare`, so the s
 energies, parked-bus rule and plan as a SUMO run of it) replayed by
 :func:`scheduler.fair_study.run_study`: planned values x seeded traffic factors
 (:mod:`scheduler.traffic`: ``free``, ``normal``, ``heavy``), not SUMO. For each policy, traffic
-level and seed, the fleet grows from the plan's lower bound until a day has no cancelled and no
+level and seed, the fleet grows from the plan's overlap and energy bounds until a day has no cancelled and no
 stranded trip; the fleet has no spares (every bus is regular). Writes ``days.csv``,
 ``fleets.csv`` and ``paired.csv`` into ``--out`` and prints the paired table.
 Exit status: 0 ok, 2 bad input (one line on stderr).
@@ -22,7 +22,7 @@ from pathlib import Path
 from ecp.errors import InputError
 from scenarios.app import prepare
 from scenarios.config import default_scenario, load_scenario
-from scheduler.fair_study import TRAFFIC, print_paired_table, run_study
+from scheduler.fair_study import TRAFFIC, fleet_search_start, print_paired_table, run_study
 
 
 def main(argv=None) -> int:
@@ -51,7 +51,7 @@ def main(argv=None) -> int:
         return dataclasses.replace(inst, fleet=dataclasses.replace(inst.fleet, n_buses=n, n_spares=0))
 
     print(f"{scenario.meta.name}: {len(inst.timetable)} trips, plan {prep.plan.fleet_size} buses "
-          f"({prep.plan.method}), lower bound {prep.plan.lower_bound.value}", flush=True)
+          f"({prep.plan.method}), search from {fleet_search_start(prep.plan)} buses", flush=True)
     days, fleets = run_study(range(1, args.seeds + 1), args.dt, args.max_extra, args.traffic, args.out,
                              instance_of, prep.plan, prep.wiring.dynamic)
     print_paired_table(fleets, args.out)

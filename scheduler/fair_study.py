@@ -68,6 +68,15 @@ def one_day(policy: str, n_buses: int, plan, traffic: str, seed: int, dt_s: floa
                                      "stored_energy_change_kwh", "net_charging_cost_eur")})
 
 
+def fleet_search_start(plan) -> int:
+    """The fleet the smallest-fleet search starts from: the plan's overlap and energy bounds.
+
+    Not the chain bound (:func:`scheduler.bounds.chain_bound`): it holds for the planning model
+    (safety margin, constant-power charging), and a replayed day, with other energies, may need
+    fewer buses (on ``study_instance(40)`` it is 12 against an overlap bound of 10)."""
+    return max(plan.lower_bound.overlap, plan.lower_bound.energy)
+
+
 def smallest_fleet(policy, plan, lower, traffic, seed, dt_s, max_extra, days,
                    instance_of=study_instance, dynamic: DynamicConfig = DynamicConfig()) -> int | None:
     for n in range(lower, lower + max_extra + 1):
@@ -88,7 +97,7 @@ def run_study(seeds, dt_s: float = 20.0, max_extra: int = 6, traffic_levels=TRAF
     dispatcher's configuration (``use_predictions`` set per policy)."""
     if plan is None:
         plan = plan_static(instance_of(40), StaticPlanConfig(), "auto")
-    lower = plan.lower_bound.value
+    lower = fleet_search_start(plan)
     days, fleets = [], []
     for seed in seeds:  # seeds outside: a cut-short study still has every traffic level
         for traffic in traffic_levels:

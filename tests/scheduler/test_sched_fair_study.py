@@ -1,9 +1,11 @@
+from types import SimpleNamespace
+
 import numpy as np
 import pandas as pd
 import pytest
 
-from scheduler.fair_study import one_day, paired, study_instance
-from scheduler.plan import StaticPlanConfig
+from scheduler.fair_study import fleet_search_start, one_day, paired, study_instance
+from scheduler.plan import FleetLowerBound, StaticPlanConfig
 from scheduler.static_plan import plan_static
 
 
@@ -22,3 +24,9 @@ def test_one_study_day_under_the_shared_rules():
     row = one_day("dynamic_no_predictions", plan.fleet_size, plan, "normal", 1, 30.0)
     assert row["trips_planned"] == 72 and row["layover_violations"] == 0
     assert row["trips_served"] + row["trips_cancelled"] <= row["trips_planned"]
+
+
+def test_the_fleet_search_starts_below_the_chain_bound():
+    # the chain bound holds for the planning model only: a replayed day may need fewer buses
+    plan = SimpleNamespace(lower_bound=FleetLowerBound(overlap=10, energy=9, chain=12))
+    assert fleet_search_start(plan) == 10
