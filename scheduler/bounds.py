@@ -21,16 +21,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from scheduler.connections import TripArrays, all_arcs, start_energy_lower_bound
+from scheduler.connections import (ENERGY_TOL_FRACTION, WINDOW_TOL_S, TripArrays, all_arcs,
+                                   start_energy_lower_bound)
 from scheduler.model import Instance
 from scheduler.plan import FleetLowerBound
 
 #: window starts of the chain bound beyond the first departure, as fractions of the service span
 CHAIN_WINDOW_STARTS = (0.25, 0.5, 0.75)
-#: relative tolerance of :func:`scheduler.connections.simulate_block` on energies (x capacity)
-_CHECK_TOL = 1e-6
-#: seconds a slot may exceed its window in :func:`scheduler.connections.simulate_block`
-_WINDOW_TOL_S = 1e-6
 
 
 def overlap_bound(departure_s: np.ndarray, arrival_s: np.ndarray, turnaround_s: float) -> int:
@@ -79,7 +76,7 @@ class _ArcTable:
         by_dst = np.argsort(arcs["dst"], kind="stable")
         col = {k: arcs[k][by_dst][:, None] for k in ("dh_energy_j", "pre_charge_energy_j", "via_energy_j",
                                                      "charge_cap_j")}
-        window_s = (arcs["charge_end_s"] - arcs["charge_start_s"])[by_dst] + _WINDOW_TOL_S
+        window_s = (arcs["charge_end_s"] - arcs["charge_start_s"])[by_dst] + WINDOW_TOL_S
         return cls(arcs["src"][by_dst], np.searchsorted(arcs["dst"][by_dst], np.arange(ta.energy_j.size + 1)),
                    gain_j=(arcs["charge_rate_w"][by_dst] * window_s)[:, None],
                    can_charge=(arcs["charger"][by_dst] >= 0)[:, None], **col)
@@ -138,7 +135,7 @@ def longest_chains(instance: Instance, ta: TripArrays, arcs: _ArcTable, start_en
     lengths are upper bounds of what any plan that passes :func:`scheduler.plan.check_plan` drives.
     """
     b = instance.fleet.battery
-    tol_j = _CHECK_TOL * b.capacity_j
+    tol_j = ENERGY_TOL_FRACTION * b.capacity_j
     floor_j = start_energy_lower_bound(instance, ta) - tol_j
     soc_min_j = b.soc_min * b.capacity_j - tol_j
     order = np.lexsort((ta.arrival_s, ta.departure_s))

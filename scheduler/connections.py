@@ -23,6 +23,12 @@ import numpy as np
 from scheduler.model import Instance
 from scheduler.parked import ParkedAuxRule
 
+#: :func:`simulate_block`'s tolerance on energies, as a fraction of the pack's capacity (the
+#: chain bound of :mod:`scheduler.bounds` takes it in the lenient direction, so keep them one)
+ENERGY_TOL_FRACTION = 1e-6
+#: seconds a charging slot may exceed its window in :func:`simulate_block`
+WINDOW_TOL_S = 1e-6
+
 
 @dataclass(frozen=True, eq=False)
 class TripArrays:
@@ -142,7 +148,7 @@ def simulate_block(instance: Instance, ta: TripArrays, trips: list[int], charge_
     b = instance.fleet.battery
     cap = b.capacity_j
     lb = start_energy_lower_bound(instance, ta)
-    tol = 1e-6 * cap  # solver feasibility tolerance, about 1 kJ for a 288 kWh pack
+    tol = ENERGY_TOL_FRACTION * cap  # solver feasibility tolerance, about 1 kJ for a 288 kWh pack
     problems: list[str] = []
     e = b.initial_soc * cap - ta.pullout_energy_j[trips[0]]
     starts = []
@@ -162,7 +168,7 @@ def simulate_block(instance: Instance, ta: TripArrays, trips: list[int], charge_
         if dur > 0 and c["charger"][0] < 0:
             problems.append(f"connection {i}->{j} has no charging opportunity")
             dur = 0.0
-        if dur > window + 1e-6:
+        if dur > window + WINDOW_TOL_S:
             problems.append(f"connection {i}->{j} charges {dur:.0f} s in a {window:.0f} s window")
         if dur > 0:
             mid = e_end - c["pre_charge_energy_j"][0]
