@@ -41,7 +41,7 @@ def test_band_percentiles_and_parked_draw():
 def test_a_plan_from_replayed_history_serves_the_day_the_ecp_plan_does_not():
     inst = synthetic_instance(n_lines=1, start_s=5 * 3600, end_s=14 * 3600, headway_s=1200, kwh_per_km=2.5,
                               n_buses=20, n_spares=0, terminal_charger_w=None, seed=0)
-    cfg = StaticPlanConfig(safety_margin=1.0)
+    cfg = StaticPlanConfig(safety_margin=1.0, energy_source="ecp")  # the ECP's plan to compare with
     plan = plan_static(inst, cfg, "heuristic")
     days = [replay(inst, StaticDispatcher(plan, inst), seed=s, traffic="heavy", config=ReplayConfig(dt_s=15.0))
             for s in (101, 102, 103)]
