@@ -1,0 +1,67 @@
+"""benchmarks/full_day.py: its bad arguments (one line, exit 2) and a tiny real day in SUMO."""
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "full_day.py"
+
+
+def _load():
+    spec = importlib.util.spec_from_file_location("full_day_benchmark", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+full_day = _load()
+
+
+@pytest.mark.parametrize("argv, names", [
+    (["--frequency-scale", "0"], "--frequency-scale"),
+    (["--frequency-scale", "nan"], "--frequency-scale"),
+    (["--max-fleet", "0"], "--max-fleet"),
+    (["--until", "25:99"], "--until"),
+])
+def test_a_bad_argument_is_one_line_naming_it_and_exit_2(argv, names, capsys):
+    assert full_day.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("full_day: ") and names in err
+
+
+def test_an_out_path_that_is_a_file_is_refused(tmp_path, capsys):
+    f = tmp_path / "f"
+    f.write_text("x")
+    assert full_day.main(["--out", str(f)]) == 2
+    assert "--out" in capsys.readouterr().err
+
+
+def test_the_scaled_scenario_divides_every_headway():
+    base = full_day.load_scenario(full_day.BASE_SCENARIO)
+    scaled = full_day.scaled_scenario(base, 5.0, 300, 2, "none")
+    for a, b in zip(base.lines, scaled.lines):
+        assert [h.headway_s / 5.0 for h in a.headways] == [h.headway_s for h in b.headways]
+    assert (scaled.fleet.buses, scaled.meta.seed, scaled.meta.traffic) == (300, 2, "none")
+
+
+def test_driving_counts_peak_and_time_weighted_mean():
+    trips = pd.DataFrame({"actual_departure_s": [0.0, 0.0, 50.0, float("nan")],
+                          "actual_arrival_s": [100.0, 50.0, 100.0, float("nan")]})
+    assert full_day.driving_counts(trips) == (2, 2.0)
+
+
+@pytest.mark.sumo
+def test_a_tiny_real_day_reports_every_number(tmp_path, capsys):
+    # the base day's first three trips (05:00-05:06, no frequency scaling) in real SUMO
+    out = tmp_path / "out"
+    assert full_day.main(["--frequency-scale", "1", "--until", "05:06", "--out", str(out)]) == 0
+    report = json.loads(capsys.readouterr().out)
+    static = report["per_mode"]["static"]
+    assert (report["trips"], report["buses_planned"], static["trips_served"]) == (3, 3, 3)
+    assert static["sumo_steps"] > 1800 and 0 < static["sumo_own_step_s"] < static["sumo_day_s"]
+    assert report["peak_memory_mb"]["self"] > 100 and report["output_mb"] > 0
+    assert (out / "summary.json").is_file() and (out / "trace_static.parquet").is_file()
