@@ -44,8 +44,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script from a checkout
 
 from ebus.glossary import RunMode  # noqa: E402
-from ecp.errors import InputError  # noqa: E402
 from scenarios.app import Prepared, prepare, run_mode, write_outputs, _jsonable  # noqa: E402
+from scenarios.cli import run_cli  # noqa: E402
 from scenarios.config import Scenario, load_scenario, parse_hhmm  # noqa: E402
 from scenarios.cosim.coupling import SumoSession  # noqa: E402
 from scenarios.outputs import preflight_output_dir, staged_output  # noqa: E402
@@ -170,15 +170,15 @@ def run(args) -> dict:
     with contextlib.ExitStack() as stack:
         out = args.out or Path(stack.enter_context(tempfile.TemporaryDirectory())) / "out"
         preflight_output_dir(out, "--out")
-        report = _run_day(prep, modes, out)
+        report = _run_day(prep, modes, out, args.until)
         report["output_mb"], report["largest_outputs_mb"] = tree_size_mb(out)
     tt = prep.instance.timetable
     report = {
         "benchmark": "full_day", "network": built.name, "base_scenario": BASE_SCENARIO.name,
         "frequency_scale": args.frequency_scale, "until": args.until, "modes": list(modes),
         "seed": args.seed, "traffic": args.traffic, "trips": len(tt),
-        "first_departure": tt.column("departure_s").min() / 3600.0,
-        "last_arrival": tt.column("arrival_s").max() / 3600.0,
+        "first_departure_h": round(tt.column("departure_s").min() / 3600.0, 3),
+        "last_arrival_h": round(tt.column("arrival_s").max() / 3600.0, 3),
         "plan_method": prep.plan.method, "plan_status": prep.plan.status,
         "buses_planned": prep.plan.fleet_size, "spares": prep.instance.fleet.n_spares,
         "plan_lower_bound": dataclasses.asdict(prep.plan.lower_bound) if prep.plan.lower_bound else None,
@@ -188,12 +188,10 @@ def run(args) -> dict:
         "load_average_before": [round(x, 2) for x in load_before],
         "load_average_after": [round(x, 2) for x in os.getloadavg()],
     }
-    report["first_departure"] = round(report["first_departure"], 3)
-    report["last_arrival"] = round(report["last_arrival"], 3)
     return report
 
 
-def _run_day(prep: Prepared, modes, out: Path) -> dict:
+def _run_day(prep: Prepared, modes, out: Path, until: str | None) -> dict:
     """Run the modes' days in SUMO and write the main job's outputs into ``out``; the timings."""
     per_mode, results, clock = {}, [], []
     with staged_output(out) as stage, sumo_clock(clock):
@@ -205,7 +203,7 @@ def _run_day(prep: Prepared, modes, out: Path) -> dict:
             per_mode[mode] = _mode_report(r, day_s, sumo_s, end_s, prep)
             results.append(r)
         t0 = time.perf_counter()
-        record = {"scenario": prep.scenario.to_dict(), "seed": prep.wiring.day.seed, "until": None,
+        record = {"scenario": prep.scenario.to_dict(), "seed": prep.wiring.day.seed, "until": until,
                   "plan": {"method": prep.plan.method, "fleet_size": prep.plan.fleet_size,
                            "status": prep.plan.status}, "planning_history": prep.history}
         write_outputs(stage, prep.wiring, record, [_jsonable(r.summary) for r in results], results)
@@ -234,13 +232,12 @@ def main(argv=None) -> int:
     if problem:
         print(f"full_day: {problem}", file=sys.stderr)
         return 2
-    try:
-        report = run(args)
-    except InputError as exc:  # e.g. --until before the first departure, an unusable --out
-        print(f"full_day: {exc}", file=sys.stderr)
-        return 2
-    print(json.dumps(report, indent=2))
-    return 0
+
+    def body() -> int:  # run_cli: an InputError met while running (--until before the first
+        print(json.dumps(run(args), indent=2))  # departure, a full disk) is one line, exit 2
+        return 0
+
+    return run_cli(body)
 
 
 if __name__ == "__main__":

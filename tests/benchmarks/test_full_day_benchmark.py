@@ -54,6 +54,13 @@ def test_driving_counts_peak_and_time_weighted_mean():
     assert full_day.driving_counts(trips) == (2, 2.0)
 
 
+@pytest.mark.sumo  # builds the network (from the cache) before the cut is checked
+def test_an_until_before_the_first_departure_is_one_line_and_exit_2(capsys):
+    assert full_day.main(["--frequency-scale", "1", "--until", "04:00"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--until" in err and "first departure" in err
+
+
 @pytest.mark.sumo
 def test_a_tiny_real_day_reports_every_number(tmp_path, capsys):
     # the base day's first three trips (05:00-05:06, no frequency scaling) in real SUMO
