@@ -56,6 +56,9 @@ COMPARISON_MAX_TICKS = 7
 WIDTH_IN, WIDTH_SPAN_H, WIDTH_PER_H, WIDTH_MAX_IN = 12.0, 8.0, 0.5, 22.0
 #: rows of one column of the SOC plot's bus legend (more buses: more columns)
 LEGEND_ROWS = 8
+#: above this many buses the SOC plot names no bus: a legend of that many colours cannot be read
+#: and, at 226 buses, was wider than any page (subplots_adjust raised "left cannot be >= right")
+MAX_LEGEND_BUSES = 6 * LEGEND_ROWS
 
 
 def tick_step_s(span_s: float, max_ticks: int = MAX_TICKS) -> float:
@@ -269,10 +272,11 @@ def soc_figure(soc_series: pd.DataFrame, reserve_soc: float | None = None, *,
         ax.grid(alpha=0.3)
         ax.set_title(f"{mode}: SOC of every bus" + (f" ({title})" if title else ""), fontsize=10)
         _hhmm_axis(ax, x_range_s)
-        bus_legend = ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8, frameon=False,
-                               title="bus (spares dashed)", title_fontsize=8,
-                               ncol=max(1, -(-len(buses) // LEGEND_ROWS)))
-        ax.add_artist(bus_legend)
+        if len(buses) <= MAX_LEGEND_BUSES:
+            bus_legend = ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8, frameon=False,
+                                   title="bus (spares dashed)", title_fontsize=8,
+                                   ncol=max(1, -(-len(buses) // LEGEND_ROWS)))
+            ax.add_artist(bus_legend)
         ax.legend(handles=[Line2D([], [], marker="^", ls="", color="0.3", label="trip departs"),
                            Line2D([], [], lw=5, color=CHARGING_COLOR, alpha=0.35, label="charging"),
                            Line2D([], [], marker="x", ls="", color=STRANDED_COLOR, label="trip cancelled"),
