@@ -7,13 +7,16 @@ reader relies on: the files, both modes on the same rows and time axis, cancelle
 from __future__ import annotations
 
 import matplotlib.legend
+import matplotlib.pyplot as plt
+import numpy as np
 import pandas as pd
 import pytest
 from PIL import Image
 
 from scheduler.dynamic import DynamicDispatcher
 from scheduler.plan import StaticPlanConfig
-from scheduler.plots import UNASSIGNED, _bus_rows, plot_run, run_title, time_range_s
+from scheduler.plots import (MAX_LEGEND_BUSES, UNASSIGNED, _bus_rows, plot_run, run_title, soc_figure,
+                             time_range_s)
 from scheduler.replay import replay
 from scheduler.static_dispatch import StaticDispatcher
 from scheduler.static_plan import plan_static
@@ -163,4 +166,18 @@ def test_gantt_draws_the_deadheads_driven(day):
     fig = gantt_figure(t, charging)  # no deadheads: no bars, no legend entry
     assert not bars(fig)
     assert "deadhead (empty, in SUMO)" not in [x.get_text() for x in fig.axes[0].get_legend().get_texts()]
+    plt.close(fig)
+
+
+def test_a_fleet_too_large_to_name_gets_no_bus_legend_and_its_legend_stays_on_the_page():
+    """226 buses (benchmarks/full_day.py's day) made the bus legend wider than any page, and
+    subplots_adjust raised; above MAX_LEGEND_BUSES only the marks' legend is drawn."""
+    times = np.arange(5 * 3600.0, 7 * 3600.0, 900.0)
+    soc = pd.DataFrame([dict(mode="static", bus_id=f"bus_{b:03d}", time_s=t, soc=0.9, state="parked")
+                        for b in range(MAX_LEGEND_BUSES + 1) for t in times])
+    fig = soc_figure(soc, 0.3)
+    legends = [a for ax in fig.axes for a in ax.get_children() if isinstance(a, matplotlib.legend.Legend)]
+    assert len(legends) == 1 and legends[0].get_title().get_text() == ""
+    fig.canvas.draw()
+    assert legends[0].get_window_extent(fig.canvas.get_renderer()).x1 <= fig.bbox.x1
     plt.close(fig)
