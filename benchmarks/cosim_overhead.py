@@ -11,7 +11,9 @@ the numpy fleet step the plant had before its compiled kernel
 (``scenarios.plant.reference.NumpyPlant``, bit-equal results), the before/after of issue 15
 part 1 in one run. Prints JSON with the wall times (step
 loops only, start-up excluded) and their ratios, all measured in the same run. The issue-15
-goal is a ratio of at most 1.15 up to 24 buses and 1.3 beyond (200 buses).
+goal is a ratio of at most 1.15 up to 24 buses and 1.3 beyond (200 buses). ``buses_driving_*``
+counts the buses on a trip, ``buses_in_sumo_*`` those SUMO has inserted (only they cost an
+ECP update per step): at 200 buses 7.2 s apart most wait at the terminal to be let in.
 
     python benchmarks/cosim_overhead.py [--buses 24|100|200] [--minutes 40] [--seed 1]
                                         [--headway-s S] [--repeat 1] [--skip-untraced]
@@ -65,7 +67,7 @@ def run_cosim(built, deps, begin_s, end_s, seed, work, trace_every_s, numpy_plan
 def _run_engine(eng, deps, end_s):
     with eng:
         k = 0
-        active = []
+        active, inserted = [], []
         t0 = time.perf_counter()
         steps = 0
         while eng.time_s < end_s:
@@ -73,12 +75,16 @@ def _run_engine(eng, deps, end_s):
                 eng.start_trip(k, deps[k][1], f"t{k}")
                 k += 1
             eng.step()
-            active.append(sum(eng.on_trip(b) is not None for b in range(len(deps))))
+            logs = [log for log in map(eng.on_trip, range(len(deps))) if log is not None]
+            active.append(len(logs))
+            inserted.append(sum(log.departed_s is not None for log in logs))  # SUMO let it in
             steps += 1
         wall = time.perf_counter() - t0
         demand = eng.demand
         sumo_s = eng.sumo.sumo_wall_s
-    return wall, steps, max(active), sum(active) / len(active), demand, sumo_s
+    counts = dict(buses_driving_peak=max(active), buses_driving_mean=round(sum(active) / len(active), 1),
+                  buses_in_sumo_peak=max(inserted), buses_in_sumo_mean=round(sum(inserted) / len(inserted), 1))
+    return wall, steps, counts, demand, sumo_s
 
 
 def run_bare(built, deps, begin_s, end_s, seed, work, demand_file):
@@ -141,12 +147,12 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(max(args.repeat, 1)):
             work = Path(tmp) / f"r{r}"
-            cosim, steps, peak, mean_active, demand, sumo_in = run_cosim(
+            cosim, steps, counts, demand, sumo_in = run_cosim(
                 built, deps, begin, end, args.seed, work / "cosim", 1.0)
             cosim_nt, sumo_in_nt = cosim, sumo_in
             if not args.skip_untraced:
-                cosim_nt, _, _, _, _, sumo_in_nt = run_cosim(built, deps, begin, end, args.seed,
-                                                              work / "cosim_nt", 0.0)
+                cosim_nt, _, _, _, sumo_in_nt = run_cosim(built, deps, begin, end, args.seed,
+                                                           work / "cosim_nt", 0.0)
             cosim_np = sumo_in_np = float("nan")
             if args.numpy_plant:
                 cosim_np, *_, sumo_in_np = run_cosim(built, deps, begin, end, args.seed,
@@ -169,7 +175,7 @@ def main(argv=None) -> int:
         "background_trips": demand.n_trips, "buses": args.buses, "seed": args.seed,
         "headway_s": round(headway, 2), "untraced_run": not args.skip_untraced,
         "simulated_s": args.minutes * 60.0, "steps": steps, "repeats": len(runs),
-        "buses_driving_peak": peak, "buses_driving_mean": round(mean_active, 1),
+        **counts,  # on a trip (inserted or waiting to be), and inserted into SUMO
         "bare_sumo_s": round(med["bare"], 3), "cosim_s": round(med["cosim"], 3),
         "cosim_without_trace_s": untraced(med["cosim_nt"]),
         "sumo_step_in_cosim_s": round(med["sumo_in"], 3),
