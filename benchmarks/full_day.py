@@ -16,8 +16,9 @@ extract comes near 200 without data this machine does not have.
 
 The run is the main job's (:mod:`scenarios.app`): ``prepare`` (network, instance, static
 plan), ``run_mode`` (the dispatched day in SUMO: plant, one OnlineECP per bus, trip records,
-trace) and ``write_outputs`` into a staged output directory. The scenario's fleet is set to
-``--max-fleet`` for planning only; the planned blocks then get exactly ``plan.fleet_size``
+trace) and ``write_outputs`` into a staged output directory, the plan made on the ECP's
+energies (``energy_source = "ecp"``; the planning history would add three such days). The
+scenario's fleet is set to ``--max-fleet`` for planning only; the planned blocks then get exactly ``plan.fleet_size``
 buses (plus the scenario's spare) in SUMO, so that the engine does not step buses that can
 never leave. Prints JSON: network, trips, buses planned and used, the simulated span, SUMO's
 step count and its own stepping time, the wall time of the whole run and of its phases
@@ -63,6 +64,9 @@ def scaled_scenario(base: Scenario, frequency_scale: float, max_fleet: int, seed
         for band in line["headways"]:
             band["headway_s"] = band["headway_s"] / frequency_scale
     data["fleet"]["buses"] = max_fleet
+    # planned on the ECP: the default planning history would first simulate three more such days,
+    # and this benchmark measures one day of the co-simulation (as measured, before that default)
+    data["planning"]["energy_source"] = "ecp"
     data["meta"].update(seed=seed, traffic=traffic, name=f"{base.meta.name}-x{frequency_scale:g}")
     return Scenario.from_dict(data, f"{base.source} x{frequency_scale:g}")
 

@@ -54,7 +54,9 @@ def sweep_file(folder: Path, runs: int, until: str, modes: list[str]) -> Path:
     f.write_text(f'[sweep]\nname = "scaling"\nseeds = {list(range(1, runs + 1))}\nuntil = "{until}"\n'
                  f"modes = {json.dumps(modes)}\n"
                  '[grid]\n"chargers.power_kw" = [300.0]\n'
-                 '[set]\n"outputs.trace_every_s" = 30.0\n')
+                 '[set]\n"outputs.trace_every_s" = 30.0\n'
+                 # planned on the ECP, as measured: the runs measure throughput, not a history
+                 '"planning.energy_source" = "ecp"\n')
     return f
 
 
