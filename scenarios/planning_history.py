@@ -23,6 +23,7 @@ import dataclasses
 import fcntl
 import hashlib
 import json
+import multiprocessing
 import os
 import shutil
 import sys
@@ -115,7 +116,8 @@ def cached_history(scenario: Scenario, until: str | None, run_day: DayRunner,
     The days run in a temporary sibling and are moved into place complete: a killed build leaves
     no half history behind. Processes that ask for the same history at once (the runs of a
     sweep) take turns on a lock file beside it: one simulates, the others then read it.
-    ``workers``: processes for the days (default: one per core, at most one per day).
+    ``workers``: processes for the days (:func:`day_workers`: one per core, at most one per day,
+    one inside a sweep's worker).
     """
     where = cache_root(cache_dir) / "history" / history_key(scenario, until)
     where.parent.mkdir(parents=True, exist_ok=True)
@@ -123,8 +125,16 @@ def cached_history(scenario: Scenario, until: str | None, run_day: DayRunner,
         fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes, also on a crash
         if (where / "history.json").is_file():
             return load_history(where), where, 0.0
-        return _build_history(scenario, until, run_day, where, progress,
-                              workers if workers is not None else (os.cpu_count() or 1))
+        return _build_history(scenario, until, run_day, where, progress, day_workers(workers))
+
+
+def day_workers(requested: int | None = None) -> int:
+    """Processes for a history's days: ``requested`` (default one per core), but 1 inside a
+    daemonic process (a sweep's pool worker or a dask worker), which may not start children;
+    there the sweep's other workers already use the cores."""
+    if multiprocessing.current_process().daemon:
+        return 1
+    return requested if requested is not None else (os.cpu_count() or 1)
 
 
 def _build_history(scenario, until, run_day, where: Path, progress, workers: int):
@@ -176,7 +186,7 @@ def main(argv=None) -> int:
         from scenarios.app import history_day  # app imports this module (a cycle)
 
         history = simulate_history(scenario, history_seeds(args.days), args.out, args.until, history_day,
-                                   workers=os.cpu_count() or 1)
+                                   workers=day_workers())
         save_history(history, args.out)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)

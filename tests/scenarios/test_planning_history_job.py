@@ -100,3 +100,41 @@ def test_two_runs_asking_at_once_simulate_one_history_whose_parallel_days_equal_
     assert par.seeds == (HISTORY_SEED_BASE, HISTORY_SEED_BASE + 1)
     assert len(one.trips) == 3 and len(par.trips) == 6  # three trips a day, in seed order
     pd.testing.assert_frame_equal(par.trips.iloc[:3].reset_index(drop=True), one.trips)
+
+
+SWEEP = """[sweep]
+name = "hist"
+base = "default"
+seeds = [1, 2]
+until = "06:06"
+modes = ["static"]
+
+[grid]
+"fleet.battery_kwh" = [260.0]
+
+[set]
+"planning.history_days" = 2  # two days: a worker of its own would start processes
+"outputs.trace_every_s" = 60.0
+"outputs.plots" = false
+"""
+
+
+def test_a_sweep_plans_its_runs_on_one_history_built_inside_a_worker(tmp_path):
+    # dask's workers are daemonic: the history built there may not start processes of its own
+    # (day_workers gives 1), and the second run reads what the first one simulated
+    from scenarios.sweep import main as sweep_main, read_results
+
+    f = tmp_path / "hist.toml"
+    f.write_text(SWEEP)
+    assert sweep_main([str(f), "--workers", "2", "--out", str(tmp_path / "out")]) == 0
+    summary, _, failures = read_results(tmp_path / "out")
+    assert not failures and len(summary) == 2
+    assert set(summary["plan_energy_source"]) == {"history"}
+
+
+def test_a_daemonic_process_simulates_its_history_days_in_turn():
+    from scenarios.planning_history import day_workers
+
+    assert day_workers(3) == 3
+    with get_context("spawn").Pool(1) as pool:  # multiprocessing's pool workers are daemonic
+        assert pool.apply(day_workers, (3,)) == 1
