@@ -30,7 +30,6 @@ import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Callable
 
@@ -67,7 +66,7 @@ def simulate_history(scenario, seeds, out: Path, until: str | None, run_day: Day
     days = [(dataclasses.replace(scenario.replace(seed=int(seed)), planning=ecp_planning),
              out / f"seed_{seed}", until) for seed in seeds]
     if workers > 1 and len(days) > 1:
-        with ProcessPoolExecutor(min(workers, len(days)), mp_context=get_context("spawn")) as pool:
+        with ProcessPoolExecutor(min(workers, len(days)), mp_context=multiprocessing.get_context("spawn")) as pool:
             results = list(pool.map(run_day, *zip(*days)))
     else:
         results = [run_day(*day) for day in days]
