@@ -116,7 +116,10 @@ def cached_history(scenario: Scenario, until: str | None, run_day: DayRunner,
     no half history behind. Processes that ask for the same history at once (the runs of a
     sweep) take turns on a lock file beside it: one simulates, the others then read it.
     ``workers``: processes for the days (:func:`day_workers`: one per core, at most one per day,
-    one inside a sweep's worker).
+    one inside a sweep's worker). The day processes are spawned, so they import the main
+    module: a script that calls this (or :func:`scenarios.app.prepare`) must do so under
+    ``if __name__ == "__main__":``, or each day process runs the script again and waits on the
+    lock its parent holds.
     """
     where = cache_root(cache_dir) / "history" / history_key(scenario, until)
     where.parent.mkdir(parents=True, exist_ok=True)
