@@ -1,0 +1,340 @@
+"""The smallest reliable fleet per policy in SUMO: an adaptive search over ``fleet.buses``.
+
+    python -m scenarios.fleet_search SWEEP.toml [SWEEP.toml ...] [--start-buses B]
+        [--max-extra K] [--workers N] [--scheduler tcp://HOST:PORT] [--reuse DIR ...] [--out DIR]
+
+Each sweep file (the format of :mod:`scenarios.sweep`, without ``"fleet.buses"`` in its grid or
+``[set]``) gives the day, the policies (its ``modes``; ``"dynamic.use_predictions" = false``
+names the dynamic dispatcher without the on-trip predictions) and the seeds. For every grid
+point x seed a *chain* runs the same day (same plan, same seed) with ``fleet.buses`` = B first
+(spares as in the scenario), then, per policy: if the day at B was reliable (no trip cancelled,
+no bus stranded, every trip served) one bus fewer until it is not; otherwise one bus more until
+it is, at most B + K. The policy's smallest reliable fleet is the first fleet of that walk that
+is reliable next to one that is not; it counts the spares. Every mode of a sweep file runs in
+each run, so a run serves every policy of its chain that still needs that fleet.
+
+The search assumes what it cannot check cheaply: that one more bus does not make a reliable day
+unreliable. The fleets it did not visit are not claimed either way.
+
+Runs are ordinary sweep runs: ``<out>/<sweep name>/runs/<run_id>.parquet`` with the run ids a
+sweep with ``"fleet.buses"`` as its last grid axis would give them, so a restarted search
+reuses every finished run and ``python -m scenarios.report`` reads the directories. Written at
+the end into ``<out>``: ``fleets.csv`` (per policy, traffic level and seed: the smallest
+reliable fleet, and at that fleet the late departures over 3 min and the net charging cost;
+at the start fleet the same and the cancellations and strandings) and ``paired.csv`` (per
+traffic level and policy, the mean paired difference against ``static`` with its 95 %
+t-interval), both printed.
+
+Exit status (:mod:`scenarios.cli`): 0 every chain finished, 2 bad input (one line on stderr),
+3 some runs failed (their chains stop there; the rest finished), 1 a bug.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from ecp.errors import InputError
+from scenarios.cli import EXIT_OK, EXIT_RUNS_FAILED, HelpFormatter, run_cli
+from scenarios.outputs import atomic_write, preflight_output_dir
+
+__all__ = ["Chain", "next_fleet", "reliable", "chains_of", "run_search", "fleets_table", "main"]
+
+FLEET_KEY = "fleet.buses"
+#: grid axes the tables know how to pair (a policy is its mode and dynamic.use_predictions)
+_AXES = ("traffic", "dynamic.use_predictions")
+DEFAULT_OUT = Path("out/fleet_search")
+
+
+def reliable(summary: dict) -> bool:
+    """A day is reliable when no trip was cancelled, no bus stranded and every trip served."""
+    return (summary["trips_cancelled"] == 0 and summary["stranded_buses"] == 0
+            and summary["trips_served"] == summary["trips_planned"])
+
+
+def next_fleet(known: dict[int, bool], start: int, lowest: int, highest: int) -> tuple[int | None, bool]:
+    """One policy's walk: ``(fleet to run next, False)`` or ``(smallest reliable fleet, True)``.
+
+    ``known`` maps a fleet (``fleet.buses``) to whether its day was reliable. From ``start``
+    the walk goes down while reliable and up while not; it ends on the first reliable fleet next
+    to an unreliable one, at ``lowest`` when even that is reliable, and with ``None`` when
+    ``highest`` is not reliable.
+    """
+    if start not in known:
+        return start, False
+    step = -1 if known[start] else +1
+    b = start
+    while lowest <= b + step <= highest and (b + step) in known and known[b + step] == known[start]:
+        b += step
+    nxt = b + step
+    if not lowest <= nxt <= highest:
+        return (b if known[start] else None), True
+    if nxt in known:  # the walk crossed: the reliable one of the two
+        return (b if known[start] else nxt), True
+    return nxt, False
+
+
+def policy_of(mode: str, scenario: dict) -> str:
+    if mode == "dynamic" and not scenario["dynamic"]["use_predictions"]:
+        return "dynamic_no_predictions"
+    return mode
+
+
+@dataclass
+class Chain:
+    """One grid point x seed of one sweep file: its runs by fleet and its policies' walks."""
+
+    sweep: object                      # scenarios.sweep.Sweep
+    base: object                       # the point's RunSpec (fleet as in the scenario)
+    start: int
+    lowest: int
+    highest: int
+    results: dict[int, list[dict]] = field(default_factory=dict)   # fleet.buses -> summaries
+    failed: str | None = None
+
+    def known(self, mode: str) -> dict[int, bool]:
+        return {b: reliable(next(s for s in ss if s["mode"] == mode)) for b, ss in self.results.items()}
+
+    def walk(self, mode: str) -> tuple[int | None, bool]:
+        return next_fleet(self.known(mode), self.start, self.lowest, self.highest)
+
+    def next_buses(self) -> int | None:
+        """The fleet to run next (the smallest any unfinished policy needs), or None: done."""
+        if self.failed is not None:
+            return None
+        needs = [b for b, done in (self.walk(m) for m in self.sweep.modes) if not done]
+        return min(needs) if needs else None
+
+    def spec(self, buses: int):
+        from scenarios.config import Scenario
+        from scenarios.sweep import RunSpec, apply_overrides, run_id_of
+
+        b = self.base
+        sc = apply_overrides(Scenario.from_dict(b.scenario, f"run {b.run_id}"), {FLEET_KEY: buses})
+        d = sc.to_dict()
+        point = b.point + ((FLEET_KEY, buses),)
+        return RunSpec(run_id_of(d, b.until, b.modes, point, b.seed), point, b.seed, d, b.until, b.modes)
+
+    @property
+    def spares(self) -> int:
+        return int(self.base.scenario["fleet"]["spares"])
+
+
+def chains_of(sweep, start: int | None, max_extra: int, lowest: int = 1) -> list[Chain]:
+    """A chain per run of ``sweep``; ``start`` defaults to the scenario's ``fleet.buses``."""
+    src = sweep.source
+    for key in (FLEET_KEY,):
+        if key in sweep.axes or key in dict(sweep.fixed):
+            raise InputError(f"{src}: {key}: the fleet search sets it; remove it from [grid] and [set]")
+    other = [a for a in sweep.axes if a not in _AXES]
+    if other:
+        raise InputError(f"{src}: [grid] {other[0]}: the fleet search pairs only over "
+                         f"{' and '.join(_AXES)}; run one file per value of {other[0]}")
+    chains = []
+    for run in sweep.runs:
+        b0 = int(run.scenario["fleet"]["buses"]) if start is None else start
+        if b0 < lowest:
+            raise InputError(f"--start-buses: expected an integer >= {lowest}, got {b0}")
+        chains.append(Chain(sweep, run, b0, lowest, b0 + max_extra))
+    return chains
+
+
+def _out_dir(root: Path, chain: Chain) -> Path:
+    return root / chain.sweep.name
+
+
+def _reuse(root: Path, chain: Chain, spec, reuse: tuple[Path, ...] = ()) -> bool:
+    """Take a finished, trustworthy run file of ``spec``: its own, or one in a ``reuse``
+    directory (``runs/`` of a sweep) whose run id ends in the same hash, i.e. the same
+    resolved scenario (seed included), ``until`` and modes under another grid slug."""
+    from scenarios.sweep import read_run, run_file_problem
+
+    digest = spec.run_id.rsplit("-", 1)[1]
+    paths = [_out_dir(root, chain) / "runs" / f"{spec.run_id}.parquet"]
+    paths += sorted(p for d in reuse for p in (Path(d) / "runs").glob(f"*-{digest}.parquet"))
+    for path in paths:
+        if path.is_file() and run_file_problem(path) is None:
+            rec, _ = read_run(path)
+            same = json.loads(json.dumps(spec.scenario, default=str))  # as the record holds it
+            if rec["scenario"] == same and rec["until"] == spec.until:
+                chain.results[dict(spec.point)[FLEET_KEY]] = rec["summaries"]
+                return True
+    return False
+
+
+def run_search(chains: list[Chain], root: Path, workers: int = 1, scheduler: str | None = None,
+               log=print, reuse: tuple[Path, ...] = ()) -> dict:
+    """Run every chain to its end on a dask cluster (local by default); returns counts.
+
+    Runs are written here as they finish (:func:`scenarios.sweep.write_run`), so a killed search
+    keeps every finished run and a restart goes on from them. ``reuse``: sweep directories whose
+    runs of the same day count as run (see :func:`_reuse`); they are read, not copied."""
+    import distributed
+
+    from scenarios.sweep import _client, _collect, execute_run, write_failure, write_run
+
+    counts = {"chains": len(chains), "runs": 0, "reused": 0, "failed": 0}
+    client = cluster = None
+    pending: dict = {}
+    done = distributed.as_completed()
+
+    def advance(chain: Chain, priority: int) -> None:
+        nonlocal client, cluster
+        while (b := chain.next_buses()) is not None:
+            spec = chain.spec(b)
+            if _reuse(root, chain, spec, reuse):
+                counts["reused"] += 1
+                log(f"{spec.run_id}: {b} + {chain.spares} buses: taken from a finished run")
+                continue
+            if client is None:
+                client, cluster = _client(scheduler, workers)
+            fut = client.submit(execute_run, spec, key=f"run-{spec.run_id}", pure=False, priority=priority)
+            pending[fut] = (chain, spec, priority)
+            done.add(fut)
+            return
+
+    try:
+        for k, chain in enumerate(chains):
+            advance(chain, -k)  # earlier chains first: a cut-short search has whole seeds
+        for fut in done:
+            chain, spec, priority = pending.pop(fut)
+            out = _out_dir(root, chain)
+            try:
+                res = fut.result()
+            except Exception as exc:  # the worker died
+                res = {"ok": False, "error": f"{type(exc).__name__}: {exc}".splitlines()[0],
+                       "traceback": traceback.format_exc(), "wall_s": float("nan")}
+            b = dict(spec.point)[FLEET_KEY]
+            if res["ok"]:
+                write_run(out, chain.sweep, spec, res)
+                chain.results[b] = res["summaries"]
+                counts["runs"] += 1
+                verdicts = ", ".join(f"{policy_of(s['mode'], spec.scenario)} "
+                                     f"{'reliable' if reliable(s) else 'not'}" for s in res["summaries"])
+                log(f"{spec.run_id}: {b} + {chain.spares} buses: {verdicts} ({res['wall_s']:.0f} s)")
+            else:
+                write_failure(out, chain.sweep, spec, res["error"], res["traceback"], res["wall_s"])
+                chain.failed = res["error"]
+                counts["failed"] += 1
+                log(f"{spec.run_id} failed: {res['error']}")
+            advance(chain, priority)
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    for out in {_out_dir(root, c) for c in chains}:
+        if (out / "runs").is_dir():
+            _collect(out)
+    return counts
+
+
+def _at(chain: Chain, buses, mode: str) -> dict:
+    if buses is None or buses not in chain.results:
+        return {}
+    return next(s for s in chain.results[buses] if s["mode"] == mode)
+
+
+def fleets_table(chains: list[Chain]) -> pd.DataFrame:
+    """One row per chain and policy: the smallest reliable fleet (spares included, NaN when
+    not reached or failed) and the outcomes at it and at the start fleet."""
+    rows = []
+    for ch in chains:
+        for mode in ch.sweep.modes:
+            smallest, done = ch.walk(mode)
+            smallest = smallest if done and ch.failed is None else None
+            at, first = _at(ch, smallest, mode), _at(ch, ch.start, mode)
+            rows.append(dict(
+                policy=policy_of(mode, ch.base.scenario), traffic=ch.base.scenario["meta"]["traffic"],
+                seed=ch.base.seed, start_fleet=ch.start + ch.spares,
+                smallest_fleet=float("nan") if smallest is None else smallest + ch.spares,
+                fleets_run=" ".join(str(b + ch.spares) for b in sorted(ch.results)),
+                late_3min_at_smallest=at.get("late_departures_3min", float("nan")),
+                net_cost_eur_at_smallest=at.get("net_charging_cost_eur", float("nan")),
+                late_3min_at_start=first.get("late_departures_3min", float("nan")),
+                cancelled_at_start=first.get("trips_cancelled", float("nan")),
+                stranded_at_start=first.get("stranded_buses", float("nan")),
+                net_cost_eur_at_start=first.get("net_charging_cost_eur", float("nan")),
+                failed=ch.failed or ""))
+    return pd.DataFrame(rows)
+
+
+def write_tables(fleets: pd.DataFrame, root: Path) -> pd.DataFrame:
+    from scheduler.fair_study import paired
+
+    cols = ("smallest_fleet", "late_3min_at_smallest", "net_cost_eur_at_smallest",
+            "late_3min_at_start", "net_cost_eur_at_start")
+    table = pd.concat([paired(fleets, c) for c in cols], ignore_index=True)
+    root.mkdir(parents=True, exist_ok=True)
+    atomic_write(root / "fleets.csv", lambda tmp: fleets.to_csv(tmp, index=False))
+    atomic_write(root / "paired.csv", lambda tmp: table.to_csv(tmp, index=False))
+    return table
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m scenarios.fleet_search", description=__doc__.splitlines()[0],
+                                 formatter_class=HelpFormatter,
+                                 epilog="exit status: 0 done, 2 bad input, 3 some runs failed, 1 a bug")
+    ap.add_argument("files", type=Path, nargs="+", help="sweep files (TOML), one set of policies each")
+    ap.add_argument("--start-buses", type=int, default=None,
+                    help="fleet.buses of every chain's first day (default: the scenario's)")
+    ap.add_argument("--max-extra", type=int, default=5, help="at most this many buses above the start")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                    help="local worker processes (ignored with --scheduler)")
+    ap.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                    help="submit to this dask.distributed scheduler instead of a local cluster")
+    ap.add_argument("--reuse", type=Path, nargs="*", default=[], metavar="DIR",
+                    help="sweep directories whose finished runs of the same day are taken, not run again")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                    help="results root: one run directory per sweep file, the tables beside them")
+    return ap
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+
+    def body() -> int:
+        from scenarios.sweep import load_sweep
+
+        if args.workers < 1:
+            raise InputError(f"--workers: expected an integer >= 1, got {args.workers}")
+        if args.max_extra < 0:
+            raise InputError(f"--max-extra: expected an integer >= 0, got {args.max_extra}")
+        sweeps = [load_sweep(f) for f in args.files]
+        names = [s.name for s in sweeps]
+        if len(set(names)) != len(names):
+            raise InputError(f"{args.files[names.index(names[-1])]}: [sweep] name {names[-1]!r} used by two files")
+        for d in args.reuse:
+            if not (d / "runs").is_dir():
+                raise InputError(f"--reuse: {d}: not a sweep directory (no runs/ in it)")
+        # seed by seed across the files: a cut-short search has every policy of its seeds
+        chains = sorted((c for s in sweeps for c in chains_of(s, args.start_buses, args.max_extra)),
+                        key=lambda c: c.base.seed)
+        preflight_output_dir(args.out, "--out", require_replaceable=False)
+        t0 = time.perf_counter()
+        counts = run_search(chains, args.out, args.workers, args.scheduler,
+                            log=lambda m: print(m, file=sys.stderr, flush=True), reuse=tuple(args.reuse))
+        fleets = fleets_table(chains)
+        table = write_tables(fleets, args.out)
+        with pd.option_context("display.width", 180, "display.max_rows", 200):
+            print(fleets.drop(columns="failed").to_string(index=False))
+            print(table.round(2).to_string(index=False))
+        counts.update(out=str(args.out), wall_s=round(time.perf_counter() - t0, 1))
+        print(json.dumps(counts))
+        return EXIT_RUNS_FAILED if counts["failed"] else EXIT_OK
+
+    return run_cli(body)
+
+
+if __name__ == "__main__":
+    # run as scenarios.fleet_search, not __main__, so workers unpickle execute_run by name
+    from scenarios.fleet_search import main as _main
+
+    raise SystemExit(_main())
