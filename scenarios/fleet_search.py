@@ -183,10 +183,10 @@ def run_search(chains: list[Chain], root: Path, workers: int = 1, scheduler: str
     counts = {"chains": len(chains), "runs": 0, "reused": 0, "failed": 0}
     client = cluster = None
     pending: dict = {}
-    done = distributed.as_completed()
+    done = None  # as_completed needs a client: made with the first run that is not reused
 
     def advance(chain: Chain, priority: int) -> None:
-        nonlocal client, cluster
+        nonlocal client, cluster, done
         while (b := chain.next_buses()) is not None:
             spec = chain.spec(b)
             if _reuse(root, chain, spec, reuse):
@@ -195,6 +195,7 @@ def run_search(chains: list[Chain], root: Path, workers: int = 1, scheduler: str
                 continue
             if client is None:
                 client, cluster = _client(scheduler, workers)
+                done = distributed.as_completed()
             fut = client.submit(execute_run, spec, key=f"run-{spec.run_id}", pure=False, priority=priority)
             pending[fut] = (chain, spec, priority)
             done.add(fut)
@@ -203,7 +204,7 @@ def run_search(chains: list[Chain], root: Path, workers: int = 1, scheduler: str
     try:
         for k, chain in enumerate(chains):
             advance(chain, -k)  # earlier chains first: a cut-short search has whole seeds
-        for fut in done:
+        for fut in (done if done is not None else ()):
             chain, spec, priority = pending.pop(fut)
             out = _out_dir(root, chain)
             try:
