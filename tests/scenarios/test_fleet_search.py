@@ -1,0 +1,137 @@
+"""The SUMO fleet search: its walk, its bad input, and real searches on the default day.
+
+The SUMO day is the default scenario cut at 06:20 (4 trips, all four on the road at 06:15, so
+3 buses without a spare cannot serve them and 4 can), static mode only, planned on the ECP: two
+searches and one reuse check cost three SUMO days in all.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from scenarios.fleet_search import main, next_fleet
+from scenarios.sweep import read_results
+
+DAY = """
+[sweep]
+name = "{name}"
+base = "default"
+seeds = [1]
+until = "06:20"
+modes = ["static"]
+
+[grid]
+{grid}
+
+[set]
+"fleet.spares" = 0
+"outputs.trace_every_s" = 30.0
+"planning.energy_source" = "ecp"  # no planning history: one SUMO day per run
+"""
+
+
+def _file(tmp: Path, name: str, grid: str = 'traffic = ["light"]') -> Path:
+    path = tmp / f"{name}.toml"
+    path.write_text(DAY.format(name=name, grid=grid))
+    return path
+
+
+def _walk(threshold: int, start: int, lowest: int, highest: int) -> tuple[int | None, list[int]]:
+    known, visited = {}, []
+    while True:
+        b, done = next_fleet(known, start, lowest, highest)
+        if done:
+            return b, visited
+        assert b not in known and lowest <= b <= highest
+        known[b] = b >= threshold
+        visited.append(b)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 8), st.integers(0, 10), st.integers(1, 12), st.integers(0, 6))
+def test_the_walk_finds_a_monotone_threshold(lowest, threshold, start_off, extra):
+    start = lowest + start_off % 5
+    highest = start + extra
+    smallest, visited = _walk(threshold, start, lowest, highest)
+    expected = max(threshold, lowest) if threshold <= highest else None
+    assert smallest == expected
+    assert visited[0] == start and len(visited) <= abs(start - (expected or highest)) + 2
+
+
+def test_the_walk_by_hand():
+    assert next_fleet({}, 12, 1, 17) == (12, False)
+    assert next_fleet({12: False}, 12, 1, 17) == (13, False)
+    assert next_fleet({12: False, 13: True}, 12, 1, 17) == (13, True)
+    assert next_fleet({12: True}, 12, 1, 17) == (11, False)
+    assert next_fleet({12: True, 11: False}, 12, 1, 17) == (12, True)
+    assert next_fleet({12: True}, 12, 12, 17) == (12, True)       # reliable at the lowest
+    assert next_fleet({12: False, 13: False}, 12, 1, 13) == (None, True)   # not reached
+
+
+@pytest.mark.parametrize("grid, problem", [
+    ('"fleet.buses" = [3, 4]', "fleet.buses: the fleet search sets it"),
+    ('"chargers.power_kw" = [150.0, 300.0]', "pairs only over traffic and dynamic.use_predictions"),
+])
+def test_bad_sweep_files_exit_2_with_one_line(tmp_path, capsys, grid, problem):
+    assert main([str(_file(tmp_path, "bad", grid)), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and problem in err and "bad.toml" in err
+
+
+def test_reuse_must_be_a_sweep_directory(tmp_path, capsys):
+    assert main([str(_file(tmp_path, "day")), "--reuse", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
+    assert "--reuse" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def searched(tmp_path_factory) -> tuple[Path, Path]:
+    tmp = tmp_path_factory.mktemp("search")
+    day, out = _file(tmp, "day"), tmp / "out"
+    assert main([str(day), "--start-buses", "3", "--max-extra", "2", "--workers", "1", "--out", str(out)]) == 0
+    return day, out
+
+
+@pytest.mark.sumo
+def test_search_up_stops_at_the_first_reliable_fleet(searched, capsys):
+    day, out = searched
+    fleets = pd.read_csv(out / "fleets.csv")
+    row = fleets.iloc[0]
+    assert (row.policy, row.seed, row.start_fleet, row.smallest_fleet) == ("static", 1, 3, 4)
+    assert row.fleets_run == "3 4" and row.cancelled_at_start > 0
+    # the verdicts stand on the run files a sweep reader sees
+    summary, _, _ = read_results(out / "day")
+    by_fleet = summary.set_index("fleet.buses")
+    assert by_fleet.loc[3, "trips_cancelled"] + by_fleet.loc[3, "stranded_buses"] > 0
+    assert by_fleet.loc[4, ["trips_cancelled", "stranded_buses"]].sum() == 0
+    assert (by_fleet["trips_planned"] == 4).all()
+    assert pd.read_csv(out / "paired.csv").query("column == 'smallest_fleet'")["diff_vs_static"].eq(0).all()
+
+
+@pytest.mark.sumo
+def test_search_down_reuses_finished_runs(searched, capsys):
+    day, out = searched
+    capsys.readouterr()
+    assert main([str(day), "--start-buses", "5", "--max-extra", "0", "--workers", "1", "--out", str(out)]) == 0
+    text = capsys.readouterr()
+    counts = json.loads(text.out.strip().splitlines()[-1])
+    assert (counts["runs"], counts["reused"]) == (1, 2)   # 5 is new; 4 and 3 were on disk
+    row = pd.read_csv(out / "fleets.csv").iloc[0]
+    assert (row.start_fleet, row.smallest_fleet, row.fleets_run) == (5, 4, "3 4 5")
+
+
+@pytest.mark.sumo
+def test_reuse_takes_the_same_day_under_another_slug(searched, tmp_path, capsys):
+    day, out = searched
+    # another grid that resolves to the same scenario (the default uses the predictions)
+    other = _file(tmp_path, "other", '"dynamic.use_predictions" = [true]')
+    capsys.readouterr()
+    assert main([str(other), "--start-buses", "3", "--max-extra", "2", "--reuse", str(out / "day"),
+                 "--out", str(tmp_path / "o")]) == 0
+    counts = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert (counts["runs"], counts["reused"]) == (0, 2)
+    assert pd.read_csv(tmp_path / "o" / "fleets.csv").iloc[0].smallest_fleet == 4
