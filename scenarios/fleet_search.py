@@ -32,12 +32,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pandas as pd
 
@@ -51,6 +51,9 @@ FLEET_KEY = "fleet.buses"
 #: grid axes the tables know how to pair (a policy is its mode and dynamic.use_predictions)
 _AXES = ("traffic", "dynamic.use_predictions")
 DEFAULT_OUT = Path("out/fleet_search")
+
+if TYPE_CHECKING:
+    from scenarios.sweep import RunSpec, Sweep
 
 
 def reliable(summary: dict) -> bool:
@@ -89,10 +92,12 @@ def policy_of(mode: str, scenario: dict) -> str:
 
 @dataclass
 class Chain:
-    """One grid point x seed of one sweep file: its runs by fleet and its policies' walks."""
+    """One grid point x seed of one sweep file: its runs by fleet and its policies' walks.
 
-    sweep: object                      # scenarios.sweep.Sweep
-    base: object                       # the point's RunSpec (fleet as in the scenario)
+    Mutable on purpose: :func:`run_search` adds each finished run to ``results``."""
+
+    sweep: "Sweep"
+    base: "RunSpec"                    # the grid point x seed, fleet as in the scenario
     start: int
     lowest: int
     highest: int
@@ -280,6 +285,8 @@ def write_tables(fleets: pd.DataFrame, root: Path) -> pd.DataFrame:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from scenarios.sweep import add_cluster_arguments
+
     ap = argparse.ArgumentParser(prog="python -m scenarios.fleet_search", description=__doc__.splitlines()[0],
                                  formatter_class=HelpFormatter,
                                  epilog="exit status: 0 done, 2 bad input, 3 some runs failed, 1 a bug")
@@ -287,10 +294,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--start-buses", type=int, default=None,
                     help="fleet.buses of every chain's first day (default: the scenario's)")
     ap.add_argument("--max-extra", type=int, default=5, help="at most this many buses above the start")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                    help="local worker processes (ignored with --scheduler)")
-    ap.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                    help="submit to this dask.distributed scheduler instead of a local cluster")
+    add_cluster_arguments(ap)
     ap.add_argument("--reuse", type=Path, nargs="*", default=[], metavar="DIR",
                     help="sweep directories whose finished runs of the same day are taken, not run again")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT,
@@ -302,10 +306,9 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
 
     def body() -> int:
-        from scenarios.sweep import load_sweep
+        from scenarios.sweep import check_cluster_arguments, load_sweep
 
-        if args.workers < 1:
-            raise InputError(f"--workers: expected an integer >= 1, got {args.workers}")
+        check_cluster_arguments(args)
         if args.max_extra < 0:
             raise InputError(f"--max-extra: expected an integer >= 0, got {args.max_extra}")
         sweeps = [load_sweep(f) for f in args.files]

@@ -559,6 +559,23 @@ def _collect(out: Path) -> None:
     atomic_write(out / "trips.parquet", lambda tmp: trips.to_parquet(tmp))
 
 
+def add_cluster_arguments(ap: argparse.ArgumentParser) -> None:
+    """``--workers`` and ``--scheduler``, as every command that runs SUMO days on dask has them."""
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                    help="local worker processes, one SUMO each (ignored with --scheduler; default: the "
+                         "number of CPUs, here %(default)s)")
+    ap.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                    help="submit to this dask.distributed scheduler instead of a local cluster")
+
+
+def check_cluster_arguments(args: argparse.Namespace) -> None:
+    """One-line InputError for a bad ``--workers`` or ``--scheduler``."""
+    if args.workers < 1:
+        raise InputError(f"--workers: expected an integer >= 1, got {args.workers}")
+    if args.scheduler is not None and "://" not in args.scheduler:
+        raise InputError(f"--scheduler: expected an address like tcp://HOST:PORT, got {args.scheduler!r}")
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m scenarios.sweep", description=__doc__.splitlines()[0],
                                  formatter_class=HelpFormatter,
@@ -567,11 +584,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("file", type=Path, help="sweep file (TOML)")
     ap.add_argument("--out", type=Path, default=None,
                     help=f"results directory (default: {SWEEPS_ROOT}/<[sweep] name>)")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                    help="local worker processes, one SUMO each (ignored with --scheduler; default: the "
-                         "number of CPUs, here %(default)s)")
-    ap.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                    help="submit to this dask.distributed scheduler instead of a local cluster")
+    add_cluster_arguments(ap)
     ap.add_argument("--progress-every-s", type=float, default=30.0,
                     help="without a terminal: seconds between one-line progress reports")
     return ap
@@ -581,12 +594,9 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
 
     def body() -> int:
-        if args.workers < 1:
-            raise InputError(f"--workers: expected an integer >= 1, got {args.workers}")
+        check_cluster_arguments(args)
         if not args.progress_every_s > 0:
             raise InputError(f"--progress-every-s: expected a number > 0, got {args.progress_every_s}")
-        if args.scheduler is not None and "://" not in args.scheduler:
-            raise InputError(f"--scheduler: expected an address like tcp://HOST:PORT, got {args.scheduler!r}")
         sweep = load_sweep(args.file)
         out = args.out or SWEEPS_ROOT / sweep.name
         preflight_output_dir(out, "--out", require_replaceable=False)
