@@ -23,7 +23,7 @@ the end into ``<out>``: ``fleets.csv`` (per policy, traffic level and seed: the 
 reliable fleet, and at that fleet the late departures over 3 min and the net charging cost;
 at the start fleet the same and the cancellations and strandings) and ``paired.csv`` (per
 traffic level and policy, the mean paired difference against ``static`` with its 95 %
-t-interval), both printed.
+t-interval), both printed, and ``fleets.png`` (each seed's smallest fleet per policy).
 
 Exit status (:mod:`scenarios.cli`): 0 every chain finished, 2 bad input (one line on stderr),
 3 some runs failed (their chains stop there; the rest finished), 1 a bug.
@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
 import pandas as pd
 
 from ecp.errors import InputError
@@ -249,18 +250,21 @@ def _at(chain: Chain, buses, mode: str) -> dict:
 
 
 def fleets_table(chains: list[Chain]) -> pd.DataFrame:
-    """One row per chain and policy: the smallest reliable fleet (spares included, NaN when
-    not reached or failed) and the outcomes at it and at the start fleet."""
+    """One row per chain and policy: ``search`` (found, not reached, unfinished, failed), the
+    smallest reliable fleet (spares included; NaN unless found) and the outcomes at it and at
+    the start fleet."""
     rows = []
     for ch in chains:
         for mode in ch.sweep.modes:
             smallest, done = ch.walk(mode)
-            smallest = smallest if done and ch.failed is None else None
+            search = ("failed" if ch.failed is not None else "unfinished" if not done
+                      else "not reached" if smallest is None else "found")
+            smallest = smallest if search == "found" else None
             at, first = _at(ch, smallest, mode), _at(ch, ch.start, mode)
             rows.append(dict(
                 policy=policy_of(mode, ch.base.scenario), traffic=ch.base.scenario["meta"]["traffic"],
-                seed=ch.base.seed, start_fleet=ch.start + ch.spares,
-                smallest_fleet=float("nan") if smallest is None else smallest + ch.spares,
+                seed=ch.base.seed, start_fleet=ch.start + ch.spares, top_fleet=ch.highest + ch.spares,
+                search=search, smallest_fleet=float("nan") if smallest is None else smallest + ch.spares,
                 fleets_run=" ".join(str(b + ch.spares) for b in sorted(ch.results)),
                 late_3min_at_smallest=at.get("late_departures_3min", float("nan")),
                 net_cost_eur_at_smallest=at.get("net_charging_cost_eur", float("nan")),
@@ -272,6 +276,47 @@ def fleets_table(chains: list[Chain]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+_POLICY_STYLE = {"static": ("tab:blue", "s", -0.2), "dynamic": ("tab:orange", "o", 0.0),
+                 "dynamic_no_predictions": ("tab:green", "^", 0.2)}
+
+
+def plot_fleets(fleets: pd.DataFrame, path: Path) -> None:
+    """``fleets.png``: per traffic level, each seed's smallest reliable fleet per policy; a
+    hollow marker above the search's top fleet where it was not reached (an unfinished or
+    failed search has no marker)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    levels = sorted(fleets["traffic"].unique())
+    fig, axs = plt.subplots(1, len(levels), figsize=(6.5 * len(levels), 4.2), squeeze=False)
+    for ax, level in zip(axs.flat, levels):
+        f = fleets[fleets["traffic"] == level]
+        top = int(f["top_fleet"].max())
+        for policy, g in f.groupby("policy"):
+            color, marker, dx = _POLICY_STYLE.get(policy, ("0.3", "x", 0.0))
+            hit, miss = g["search"] == "found", g["search"] == "not reached"
+            if hit.any():
+                ax.scatter(g.loc[hit, "seed"] + dx, g.loc[hit, "smallest_fleet"], color=color, marker=marker,
+                           label=f"{policy} (mean {g.loc[hit, 'smallest_fleet'].mean():.1f} over "
+                                 f"{int(hit.sum())} of {len(g)} seeds)", zorder=3)
+            if miss.any():
+                ax.scatter(g.loc[miss, "seed"] + dx, np.full(int(miss.sum()), top + 1), facecolors="none",
+                           edgecolors=color, marker=marker, zorder=3,
+                           label=f"{policy}: not reliable up to {top} buses")
+        seeds = sorted(f["seed"].unique())
+        ax.set_xticks(seeds)
+        ax.yaxis.set_major_locator(matplotlib.ticker.MultipleLocator(1))
+        ax.set_xlabel("seed")
+        ax.set_ylabel("smallest reliable fleet [buses, spares included]")
+        ax.set_title(f"{level} traffic: no trip cancelled, no bus stranded", fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    plt.close(fig)
+
+
 def write_tables(fleets: pd.DataFrame, root: Path) -> pd.DataFrame:
     from scheduler.fair_study import paired
 
@@ -281,6 +326,8 @@ def write_tables(fleets: pd.DataFrame, root: Path) -> pd.DataFrame:
     root.mkdir(parents=True, exist_ok=True)
     atomic_write(root / "fleets.csv", lambda tmp: fleets.to_csv(tmp, index=False))
     atomic_write(root / "paired.csv", lambda tmp: table.to_csv(tmp, index=False))
+    if fleets["search"].isin(["found", "not reached"]).any():
+        plot_fleets(fleets, root / "fleets.png")
     return table
 
 

@@ -14,8 +14,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from scenarios.fleet_search import main, next_fleet
-from scenarios.sweep import read_results
+from scenarios.fleet_search import chains_of, fleets_table, main, next_fleet
+from scenarios.sweep import load_sweep, read_results
 
 DAY = """
 [sweep]
@@ -73,6 +73,23 @@ def test_the_walk_by_hand():
     assert next_fleet({12: False, 13: False}, 12, 1, 13) == (None, True)   # not reached
 
 
+def _day(served: int, cancelled: int = 0, stranded: int = 0) -> dict:
+    return dict(mode="static", trips_planned=4, trips_served=served, trips_cancelled=cancelled,
+                stranded_buses=stranded, late_departures_3min=0, net_charging_cost_eur=10.0)
+
+
+def test_the_table_tells_found_not_reached_and_unfinished(tmp_path):
+    sweep = load_sweep(_file(tmp_path, "day"))
+    found, missed, open_ = (chains_of(sweep, 3, 1)[0] for _ in range(3))
+    found.results = {3: [_day(3, cancelled=1)], 4: [_day(4)]}
+    missed.results = {3: [_day(3, cancelled=1)], 4: [_day(4, stranded=1)]}
+    open_.results = {3: [_day(3, cancelled=1)]}
+    t = fleets_table([found, missed, open_])
+    assert t["search"].tolist() == ["found", "not reached", "unfinished"]
+    assert t["smallest_fleet"].iloc[0] == 4 and t["smallest_fleet"].iloc[1:].isna().all()
+    assert t["top_fleet"].tolist() == [4, 4, 4] and t["cancelled_at_start"].tolist() == [1, 1, 1]
+
+
 @pytest.mark.parametrize("grid, problem", [
     ('"fleet.buses" = [3, 4]', "fleet.buses: the fleet search sets it"),
     ('"chargers.power_kw" = [150.0, 300.0]', "pairs only over traffic and dynamic.use_predictions"),
@@ -102,7 +119,8 @@ def test_search_up_stops_at_the_first_reliable_fleet(searched, capsys):
     fleets = pd.read_csv(out / "fleets.csv")
     row = fleets.iloc[0]
     assert (row.policy, row.seed, row.start_fleet, row.smallest_fleet) == ("static", 1, 3, 4)
-    assert row.fleets_run == "3 4" and row.cancelled_at_start > 0
+    assert row.fleets_run == "3 4" and row.cancelled_at_start > 0 and row.search == "found"
+    assert (out / "fleets.png").stat().st_size > 10_000
     # the verdicts stand on the run files a sweep reader sees
     summary, _, _ = read_results(out / "day")
     by_fleet = summary.set_index("fleet.buses")
