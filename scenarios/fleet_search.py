@@ -175,6 +175,19 @@ def _reuse(root: Path, chain: Chain, spec, reuse: tuple[Path, ...] = ()) -> bool
     return False
 
 
+def _write(write, out: Path, spec) -> None:
+    """A run's file, or a one-line OutputError when the disk refuses it (the finished runs stay)."""
+    from scenarios.outputs import OutputError, is_output_oserror
+
+    try:
+        write()
+    except OSError as exc:
+        if not is_output_oserror(exc):
+            raise
+        raise OutputError(f"{out}: cannot write run {spec.run_id} ({exc.strerror or exc}); the finished "
+                          f"runs on disk are kept, run the search again when there is space") from exc
+
+
 def run_search(chains: list[Chain], root: Path, workers: int = 1, scheduler: str | None = None,
                log=print, reuse: tuple[Path, ...] = ()) -> dict:
     """Run every chain to its end on a dask cluster (local by default); returns counts.
@@ -220,14 +233,15 @@ def run_search(chains: list[Chain], root: Path, workers: int = 1, scheduler: str
                        "traceback": traceback.format_exc(), "wall_s": float("nan")}
             b = dict(spec.point)[FLEET_KEY]
             if res["ok"]:
-                write_run(out, chain.sweep, spec, res)
+                _write(lambda: write_run(out, chain.sweep, spec, res), out, spec)
                 chain.results[b] = res["summaries"]
                 counts["runs"] += 1
                 verdicts = ", ".join(f"{policy_of(s['mode'], spec.scenario)} "
                                      f"{'reliable' if reliable(s) else 'not'}" for s in res["summaries"])
                 log(f"{spec.run_id}: {b} + {chain.spares} buses: {verdicts} ({res['wall_s']:.0f} s)")
             else:
-                write_failure(out, chain.sweep, spec, res["error"], res["traceback"], res["wall_s"])
+                _write(lambda: write_failure(out, chain.sweep, spec, res["error"], res["traceback"],
+                                             res["wall_s"]), out, spec)
                 chain.failed = res["error"]
                 counts["failed"] += 1
                 log(f"{spec.run_id} failed: {res['error']}")
