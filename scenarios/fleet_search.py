@@ -23,7 +23,9 @@ the end into ``<out>``: ``fleets.csv`` (per policy, traffic level and seed: the 
 reliable fleet, and at that fleet the late departures over 3 min and the net charging cost;
 at the start fleet the same and the cancellations and strandings) and ``paired.csv`` (per
 traffic level and policy, the mean paired difference against ``static`` with its 95 %
-t-interval), both printed, and ``fleets.png`` (each seed's smallest fleet per policy).
+t-interval), both printed; ``fleets.png`` (each seed's smallest fleet per policy) and
+``blocking_trips.csv`` (where a search did not end: the trips cancelled or stranded on the
+largest fleet it ran).
 
 Exit status (:mod:`scenarios.cli`): 0 every chain finished, 2 bad input (one line on stderr),
 3 some runs failed (their chains stop there; the rest finished), 1 a bug.
@@ -103,6 +105,7 @@ class Chain:
     lowest: int
     highest: int
     results: dict[int, list[dict]] = field(default_factory=dict)   # fleet.buses -> summaries
+    files: dict[int, Path] = field(default_factory=dict)           # fleet.buses -> its run file
     failed: str | None = None
 
     def known(self, mode: str) -> dict[int, bool]:
@@ -170,7 +173,8 @@ def _reuse(root: Path, chain: Chain, spec, reuse: tuple[Path, ...] = ()) -> bool
             rec, _ = read_run(path)
             same = json.loads(json.dumps(spec.scenario, default=str))  # as the record holds it
             if rec["scenario"] == same and rec["until"] == spec.until:
-                chain.results[dict(spec.point)[FLEET_KEY]] = rec["summaries"]
+                b = dict(spec.point)[FLEET_KEY]
+                chain.results[b], chain.files[b] = rec["summaries"], path
                 return True
     return False
 
@@ -235,6 +239,7 @@ def run_search(chains: list[Chain], root: Path, workers: int = 1, scheduler: str
             if res["ok"]:
                 _write(lambda: write_run(out, chain.sweep, spec, res), out, spec)
                 chain.results[b] = res["summaries"]
+                chain.files[b] = out / "runs" / f"{spec.run_id}.parquet"
                 counts["runs"] += 1
                 verdicts = ", ".join(f"{policy_of(s['mode'], spec.scenario)} "
                                      f"{'reliable' if reliable(s) else 'not'}" for s in res["summaries"])
@@ -290,6 +295,30 @@ def fleets_table(chains: list[Chain]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def blocking_trips(chains: list[Chain], fleets: pd.DataFrame) -> pd.DataFrame:
+    """The trips that kept each policy's search from ending: for every chain and policy whose
+    smallest reliable fleet was not found, the trips cancelled or stranded on the largest fleet
+    it ran (one row each, with the SOC it departed at and its planned energy)."""
+    from scenarios.sweep import read_run
+
+    rows = []
+    for ch, (_, f) in zip([c for c in chains for _ in c.sweep.modes], fleets.iterrows()):
+        if f["search"] == "found" or not ch.files:
+            continue
+        top = max(ch.files)
+        _, trips = read_run(ch.files[top])
+        mode = next(m for m in ch.sweep.modes if policy_of(m, ch.base.scenario) == f["policy"])
+        bad = trips[(trips["mode"] == mode) & trips["status"].isin(["cancelled", "stranded"])]
+        for t in bad.itertuples():
+            rows.append(dict(policy=f["policy"], traffic=f["traffic"], seed=f["seed"], fleet=top + ch.spares,
+                             trip_id=t.trip_id, line_id=t.line_id, status=t.status,
+                             planned_departure_s=t.planned_departure_s, soc_at_departure=t.soc_at_departure,
+                             planned_energy_kwh=t.planned_energy_kwh, cancel_reason=t.cancel_reason))
+    return pd.DataFrame(rows, columns=["policy", "traffic", "seed", "fleet", "trip_id", "line_id", "status",
+                                       "planned_departure_s", "soc_at_departure", "planned_energy_kwh",
+                                       "cancel_reason"])
+
+
 _POLICY_STYLE = {"static": ("tab:blue", "s", -0.2), "dynamic": ("tab:orange", "o", 0.0),
                  "dynamic_no_predictions": ("tab:green", "^", 0.2)}
 
@@ -331,7 +360,7 @@ def plot_fleets(fleets: pd.DataFrame, path: Path) -> None:
     plt.close(fig)
 
 
-def write_tables(fleets: pd.DataFrame, root: Path) -> pd.DataFrame:
+def write_tables(fleets: pd.DataFrame, root: Path, blocking: pd.DataFrame | None = None) -> pd.DataFrame:
     from scheduler.fair_study import paired
 
     cols = ("smallest_fleet", "late_3min_at_smallest", "net_cost_eur_at_smallest",
@@ -340,6 +369,8 @@ def write_tables(fleets: pd.DataFrame, root: Path) -> pd.DataFrame:
     root.mkdir(parents=True, exist_ok=True)
     atomic_write(root / "fleets.csv", lambda tmp: fleets.to_csv(tmp, index=False))
     atomic_write(root / "paired.csv", lambda tmp: table.to_csv(tmp, index=False))
+    if blocking is not None:
+        atomic_write(root / "blocking_trips.csv", lambda tmp: blocking.to_csv(tmp, index=False))
     if fleets["search"].isin(["found", "not reached"]).any():
         plot_fleets(fleets, root / "fleets.png")
     return table
@@ -387,7 +418,7 @@ def main(argv=None) -> int:
         counts = run_search(chains, args.out, args.workers, args.scheduler,
                             log=lambda m: print(m, file=sys.stderr, flush=True), reuse=tuple(args.reuse))
         fleets = fleets_table(chains)
-        table = write_tables(fleets, args.out)
+        table = write_tables(fleets, args.out, blocking_trips(chains, fleets))
         with pd.option_context("display.width", 180, "display.max_rows", 200):
             print(fleets.drop(columns="failed").to_string(index=False))
             print(table.round(2).to_string(index=False))

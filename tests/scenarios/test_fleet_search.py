@@ -121,6 +121,7 @@ def test_search_up_stops_at_the_first_reliable_fleet(searched, capsys):
     assert (row.policy, row.seed, row.start_fleet, row.smallest_fleet) == ("static", 1, 3, 4)
     assert row.fleets_run == "3 4" and row.cancelled_at_start > 0 and row.search == "found"
     assert (out / "fleets.png").stat().st_size > 10_000
+    assert pd.read_csv(out / "blocking_trips.csv").empty  # the search ended
     # the verdicts stand on the run files a sweep reader sees
     summary, _, _ = read_results(out / "day")
     by_fleet = summary.set_index("fleet.buses")
@@ -153,3 +154,19 @@ def test_reuse_takes_the_same_day_under_another_slug(searched, tmp_path, capsys)
     counts = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert (counts["runs"], counts["reused"]) == (0, 2)
     assert pd.read_csv(tmp_path / "o" / "fleets.csv").iloc[0].smallest_fleet == 4
+
+
+@pytest.mark.sumo
+def test_a_search_that_does_not_end_names_the_trips_in_its_way(searched, capsys):
+    day, out = searched
+    # the 3-bus day is on disk: a search capped at 3 buses runs nothing and ends unreliable
+    assert main([str(day), "--start-buses", "3", "--max-extra", "0", "--out", str(out)]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["runs"] == 0
+    row = pd.read_csv(out / "fleets.csv").iloc[0]
+    assert row.search == "not reached" and pd.isna(row.smallest_fleet) and row.top_fleet == 3
+    blocking = pd.read_csv(out / "blocking_trips.csv")
+    assert len(blocking) == row.cancelled_at_start + row.stranded_at_start > 0
+    assert set(blocking["status"]) <= {"cancelled", "stranded"} and (blocking["fleet"] == 3).all()
+    _, trips, _ = read_results(out / "day")
+    lost = trips[trips["run_id"].str.startswith("traffic-light_buses-3_")]
+    assert sorted(blocking["trip_id"]) == sorted(lost.loc[lost["status"].isin(["cancelled", "stranded"]), "trip_id"])
