@@ -25,7 +25,9 @@ at the start fleet the same and the cancellations and strandings) and ``paired.c
 traffic level and policy, the mean paired difference against ``static`` with its 95 %
 t-interval), both printed; ``fleets.png`` (each seed's smallest fleet per policy) and
 ``blocking_trips.csv`` (where a search did not end: the trips cancelled or stranded on the
-largest fleet it ran).
+largest fleet it ran) and ``fleet_comparison.csv`` (per policy, on how many seeds it needs
+fewer, as many or more buses than static, and dynamic than dynamic without predictions, a
+search not reached counting as above its top fleet; with a sign test).
 
 Exit status (:mod:`scenarios.cli`): 0 every chain finished, 2 bad input (one line on stderr),
 3 some runs failed (their chains stop there; the rest finished), 1 a bug.
@@ -34,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 import traceback
@@ -295,6 +298,40 @@ def fleets_table(chains: list[Chain]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def fleet_comparison(fleets: pd.DataFrame, against: str = "static") -> pd.DataFrame:
+    """Per traffic level and policy: on how many seeds it needs fewer, as many or more buses than
+    ``against``, a search that was not reached counting as more than its top fleet (so two such
+    searches, or an unfinished one, leave the seed undecided), with the two-sided sign test's p
+    over the decided seeds that differ. Unlike a mean over the found fleets this keeps the seeds
+    where a policy never became reliable."""
+    from scipy import stats
+
+    rows = []
+    for (traffic, policy), g in fleets[fleets["policy"] != against].groupby(["traffic", "policy"]):
+        ref = fleets[(fleets["traffic"] == traffic) & (fleets["policy"] == against)].set_index("seed")
+        counts = dict(fewer=0, same=0, more=0, undecided=0)
+        for r in g.itertuples():
+            if r.seed not in ref.index:
+                continue
+            a = _censored(r.search, r.smallest_fleet, r.top_fleet)
+            b = _censored(ref.at[r.seed, "search"], ref.at[r.seed, "smallest_fleet"], ref.at[r.seed, "top_fleet"])
+            if a is None or b is None or (math.isinf(a) and math.isinf(b)):
+                counts["undecided"] += 1
+            else:
+                counts["fewer" if a < b else "more" if a > b else "same"] += 1
+        differ = counts["fewer"] + counts["more"]
+        p = stats.binomtest(counts["fewer"], differ).pvalue if differ else float("nan")
+        rows.append(dict(traffic=traffic, policy=policy, against=against,
+                         n_seeds=sum(counts.values()), **counts, sign_test_p=p))
+    return pd.DataFrame(rows, columns=["traffic", "policy", "against", "n_seeds", "fewer", "same", "more",
+                                       "undecided", "sign_test_p"])
+
+
+def _censored(search: str, smallest: float, top: float) -> float | None:
+    """A policy's fleet for comparing: the one found, +inf above the top when not reached, else None."""
+    return float(smallest) if search == "found" else math.inf if search == "not reached" else None
+
+
 def blocking_trips(chains: list[Chain], fleets: pd.DataFrame) -> pd.DataFrame:
     """The trips that kept each policy's search from ending: for every chain and policy whose
     smallest reliable fleet was not found, the trips cancelled or stranded on the largest fleet
@@ -332,7 +369,7 @@ def plot_fleets(fleets: pd.DataFrame, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     levels = sorted(fleets["traffic"].unique())
-    fig, axs = plt.subplots(1, len(levels), figsize=(6.5 * len(levels), 4.2), squeeze=False)
+    fig, axs = plt.subplots(1, len(levels), figsize=(6.5 * len(levels), 5.0), squeeze=False)
     for ax, level in zip(axs.flat, levels):
         f = fleets[fleets["traffic"] == level]
         top = int(f["top_fleet"].max())
@@ -350,11 +387,15 @@ def plot_fleets(fleets: pd.DataFrame, path: Path) -> None:
         seeds = sorted(f["seed"].unique())
         ax.set_xticks(seeds)
         ax.yaxis.set_major_locator(matplotlib.ticker.MultipleLocator(1))
+        # the row of searches not reached is not a fleet: label it "> top", set it apart
+        ax.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(
+            lambda y, _: f"> {top}" if round(y) == top + 1 else f"{y:.0f}" if y <= top else ""))
+        ax.axhline(top + 0.5, color="0.6", lw=0.8, ls="--")
         ax.set_xlabel("seed")
         ax.set_ylabel("smallest reliable fleet [buses, spares included]")
         ax.set_title(f"{level} traffic: no trip cancelled, no bus stranded", fontsize=10)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="lower right")
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)  # off the data
     fig.tight_layout()
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
@@ -369,6 +410,10 @@ def write_tables(fleets: pd.DataFrame, root: Path, blocking: pd.DataFrame | None
     root.mkdir(parents=True, exist_ok=True)
     atomic_write(root / "fleets.csv", lambda tmp: fleets.to_csv(tmp, index=False))
     atomic_write(root / "paired.csv", lambda tmp: table.to_csv(tmp, index=False))
+    comparison = pd.concat([fleet_comparison(fleets, "static"),
+                            fleet_comparison(fleets[fleets["policy"] != "static"], "dynamic_no_predictions")],
+                           ignore_index=True)
+    atomic_write(root / "fleet_comparison.csv", lambda tmp: comparison.to_csv(tmp, index=False))
     if blocking is not None:
         atomic_write(root / "blocking_trips.csv", lambda tmp: blocking.to_csv(tmp, index=False))
     if fleets["search"].isin(["found", "not reached"]).any():
@@ -422,6 +467,7 @@ def main(argv=None) -> int:
         with pd.option_context("display.width", 180, "display.max_rows", 200):
             print(fleets.drop(columns="failed").to_string(index=False))
             print(table.round(2).to_string(index=False))
+            print(pd.read_csv(args.out / "fleet_comparison.csv").round(3).to_string(index=False))
         counts.update(out=str(args.out), wall_s=round(time.perf_counter() - t0, 1))
         print(json.dumps(counts))
         return EXIT_RUNS_FAILED if counts["failed"] else EXIT_OK

@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from scenarios.fleet_search import chains_of, fleets_table, main, next_fleet
+from scenarios.fleet_search import chains_of, fleet_comparison, fleets_table, main, next_fleet
 from scenarios.sweep import load_sweep, read_results
 
 DAY = """
@@ -88,6 +88,23 @@ def test_the_table_tells_found_not_reached_and_unfinished(tmp_path):
     assert t["search"].tolist() == ["found", "not reached", "unfinished"]
     assert t["smallest_fleet"].iloc[0] == 4 and t["smallest_fleet"].iloc[1:].isna().all()
     assert t["top_fleet"].tolist() == [4, 4, 4] and t["cancelled_at_start"].tolist() == [1, 1, 1]
+
+
+def test_the_comparison_keeps_the_seeds_a_policy_never_made():
+    nan = float("nan")
+    rows = [  # seed: (static, dynamic) as (search, smallest)
+        (1, ("found", 15), ("found", 14)),              # fewer
+        (2, ("not reached", nan), ("found", 16)),       # fewer: static is above its top, 16
+        (3, ("not reached", nan), ("not reached", nan)),  # undecided
+        (4, ("found", 13), ("found", 13)),              # same
+        (5, ("found", 12), ("not reached", nan)),       # more
+        (6, ("unfinished", nan), ("found", 12)),        # undecided
+    ]
+    fleets = pd.DataFrame([dict(policy=p, traffic="heavy", seed=seed, search=r[0], smallest_fleet=r[1], top_fleet=16)
+                           for seed, st_, dy in rows for p, r in (("static", st_), ("dynamic", dy))])
+    c = fleet_comparison(fleets).iloc[0]
+    assert (c.policy, c.n_seeds, c.fewer, c.same, c.more, c.undecided) == ("dynamic", 6, 2, 1, 1, 2)
+    assert c.sign_test_p == pytest.approx(1.0)   # 2 against 1 is no evidence
 
 
 @pytest.mark.parametrize("grid, problem", [
