@@ -1,7 +1,8 @@
 """The smallest reliable fleet per policy in SUMO: an adaptive search over ``fleet.buses``.
 
     python -m scenarios.fleet_search SWEEP.toml [SWEEP.toml ...] [--start-buses B]
-        [--max-extra K] [--workers N] [--scheduler tcp://HOST:PORT] [--reuse DIR ...] [--out DIR]
+        [--max-extra K] [--traffic LEVEL ...] [--seeds SEED ...] [--workers N]
+        [--scheduler tcp://HOST:PORT] [--reuse DIR ...] [--out DIR]
 
 Each sweep file (the format of :mod:`scenarios.sweep`, without ``"fleet.buses"`` in its grid or
 ``[set]``) gives the day, the policies (its ``modes``; ``"dynamic.use_predictions" = false``
@@ -421,6 +422,18 @@ def write_tables(fleets: pd.DataFrame, root: Path, blocking: pd.DataFrame | None
     return table
 
 
+def _only(chains: list[Chain], flag: str, wanted, key) -> list[Chain]:
+    """The chains whose ``key`` is one of ``wanted`` (None: all); a value no file has is bad input."""
+    if wanted is None:
+        return chains
+    have = {key(c) for c in chains}
+    missing = [w for w in wanted if w not in have]
+    if missing:
+        raise InputError(f"{flag}: {missing[0]!r} is in none of the sweep files "
+                         f"(they have: {', '.join(map(str, sorted(have)))})")
+    return [c for c in chains if key(c) in wanted]
+
+
 def _parser() -> argparse.ArgumentParser:
     from scenarios.sweep import add_cluster_arguments
 
@@ -432,6 +445,10 @@ def _parser() -> argparse.ArgumentParser:
                     help="fleet.buses of every chain's first day (default: the scenario's)")
     ap.add_argument("--max-extra", type=int, default=5, help="at most this many buses above the start")
     add_cluster_arguments(ap)
+    ap.add_argument("--traffic", nargs="+", default=None, metavar="LEVEL",
+                    help="only the chains of these traffic levels (default: every level of the files)")
+    ap.add_argument("--seeds", type=int, nargs="+", default=None, metavar="SEED",
+                    help="only the chains of these seeds (default: every seed of the files)")
     ap.add_argument("--reuse", type=Path, nargs="*", default=[], metavar="DIR",
                     help="sweep directories whose finished runs of the same day are taken, not run again")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT,
@@ -458,6 +475,8 @@ def main(argv=None) -> int:
         # seed by seed across the files: a cut-short search has every policy of its seeds
         chains = sorted((c for s in sweeps for c in chains_of(s, args.start_buses, args.max_extra)),
                         key=lambda c: c.base.seed)
+        chains = _only(chains, "--traffic", args.traffic, lambda c: c.base.scenario["meta"]["traffic"])
+        chains = _only(chains, "--seeds", args.seeds, lambda c: c.base.seed)
         preflight_output_dir(args.out, "--out", require_replaceable=False)
         t0 = time.perf_counter()
         counts = run_search(chains, args.out, args.workers, args.scheduler,

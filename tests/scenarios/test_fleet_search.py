@@ -117,6 +117,15 @@ def test_bad_sweep_files_exit_2_with_one_line(tmp_path, capsys, grid, problem):
     assert "\n" not in err and problem in err and "bad.toml" in err
 
 
+@pytest.mark.parametrize("flags, problem", [
+    (["--traffic", "heavy"], "--traffic: 'heavy' is in none of the sweep files (they have: light)"),
+    (["--seeds", "1", "7"], "--seeds: 7 is in none of the sweep files (they have: 1)"),
+])
+def test_a_filter_no_file_has_is_bad_input(tmp_path, capsys, flags, problem):
+    assert main([str(_file(tmp_path, "day")), *flags, "--out", str(tmp_path / "o")]) == 2
+    assert capsys.readouterr().err.strip() == f"error: {problem}"
+
+
 def test_reuse_must_be_a_sweep_directory(tmp_path, capsys):
     assert main([str(_file(tmp_path, "day")), "--reuse", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
     assert "--reuse" in capsys.readouterr().err
