@@ -43,14 +43,18 @@ import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from ecp.errors import InputError
 from scenarios.cli import EXIT_OK, EXIT_RUNS_FAILED, HelpFormatter, run_cli
-from scenarios.outputs import atomic_write, preflight_output_dir
+from scenarios.config import Scenario
+from scenarios.outputs import OutputError, atomic_write, is_output_oserror, preflight_output_dir
+from scenarios.sweep import (RunSpec, Sweep, _client, _collect, add_cluster_arguments, apply_overrides,
+                             check_cluster_arguments, execute_run, load_sweep, read_run, run_file_problem,
+                             run_id_of, write_failure, write_run)
+from scheduler.fair_study import paired
 
 __all__ = ["Chain", "next_fleet", "reliable", "chains_of", "run_search", "fleets_table", "main"]
 
@@ -59,8 +63,6 @@ FLEET_KEY = "fleet.buses"
 _AXES = ("traffic", "dynamic.use_predictions")
 DEFAULT_OUT = Path("out/fleet_search")
 
-if TYPE_CHECKING:
-    from scenarios.sweep import RunSpec, Sweep
 
 
 def reliable(summary: dict) -> bool:
@@ -103,8 +105,8 @@ class Chain:
 
     Mutable on purpose: :func:`run_search` adds each finished run to ``results``."""
 
-    sweep: "Sweep"
-    base: "RunSpec"                    # the grid point x seed, fleet as in the scenario
+    sweep: Sweep
+    base: RunSpec                      # the grid point x seed, fleet as in the scenario
     start: int
     lowest: int
     highest: int
@@ -126,8 +128,6 @@ class Chain:
         return min(needs) if needs else None
 
     def spec(self, buses: int):
-        from scenarios.config import Scenario
-        from scenarios.sweep import RunSpec, apply_overrides, run_id_of
 
         b = self.base
         sc = apply_overrides(Scenario.from_dict(b.scenario, f"run {b.run_id}"), {FLEET_KEY: buses})
@@ -167,7 +167,6 @@ def _reuse(root: Path, chain: Chain, spec, reuse: tuple[Path, ...] = ()) -> bool
     """Take a finished, trustworthy run file of ``spec``: its own, or one in a ``reuse``
     directory (``runs/`` of a sweep) whose run id ends in the same hash, i.e. the same
     resolved scenario (seed included), ``until`` and modes under another grid slug."""
-    from scenarios.sweep import read_run, run_file_problem
 
     digest = spec.run_id.rsplit("-", 1)[1]
     paths = [_out_dir(root, chain) / "runs" / f"{spec.run_id}.parquet"]
@@ -185,7 +184,6 @@ def _reuse(root: Path, chain: Chain, spec, reuse: tuple[Path, ...] = ()) -> bool
 
 def _write(write, out: Path, spec) -> None:
     """A run's file, or a one-line OutputError when the disk refuses it (the finished runs stay)."""
-    from scenarios.outputs import OutputError, is_output_oserror
 
     try:
         write()
@@ -205,7 +203,6 @@ def run_search(chains: list[Chain], root: Path, workers: int = 1, scheduler: str
     runs of the same day count as run (see :func:`_reuse`); they are read, not copied."""
     import distributed
 
-    from scenarios.sweep import _client, _collect, execute_run, write_failure, write_run
 
     counts = {"chains": len(chains), "runs": 0, "reused": 0, "failed": 0}
     client = cluster = None
@@ -337,7 +334,6 @@ def blocking_trips(chains: list[Chain], fleets: pd.DataFrame) -> pd.DataFrame:
     """The trips that kept each policy's search from ending: for every chain and policy whose
     smallest reliable fleet was not found, the trips cancelled or stranded on the largest fleet
     it ran (one row each, with the SOC it departed at and its planned energy)."""
-    from scenarios.sweep import read_run
 
     rows = []
     for ch, (_, f) in zip([c for c in chains for _ in c.sweep.modes], fleets.iterrows()):
@@ -403,7 +399,6 @@ def plot_fleets(fleets: pd.DataFrame, path: Path) -> None:
 
 
 def write_tables(fleets: pd.DataFrame, root: Path, blocking: pd.DataFrame | None = None) -> pd.DataFrame:
-    from scheduler.fair_study import paired
 
     cols = ("smallest_fleet", "late_3min_at_smallest", "net_cost_eur_at_smallest",
             "late_3min_at_start", "net_cost_eur_at_start")
@@ -435,7 +430,6 @@ def _only(chains: list[Chain], flag: str, wanted, key) -> list[Chain]:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from scenarios.sweep import add_cluster_arguments
 
     ap = argparse.ArgumentParser(prog="python -m scenarios.fleet_search", description=__doc__.splitlines()[0],
                                  formatter_class=HelpFormatter,
@@ -460,7 +454,6 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
 
     def body() -> int:
-        from scenarios.sweep import check_cluster_arguments, load_sweep
 
         check_cluster_arguments(args)
         if args.max_extra < 0:
