@@ -104,7 +104,6 @@ class Chain:
     """One grid point x seed of one sweep file: its runs by fleet and its policies' walks.
 
     Mutable on purpose: :func:`run_search` adds each finished run to ``results``."""
-
     sweep: Sweep
     base: RunSpec                      # the grid point x seed, fleet as in the scenario
     start: int
@@ -167,7 +166,6 @@ def _reuse(root: Path, chain: Chain, spec, reuse: tuple[Path, ...] = ()) -> bool
     """Take a finished, trustworthy run file of ``spec``: its own, or one in a ``reuse``
     directory (``runs/`` of a sweep) whose run id ends in the same hash, i.e. the same
     resolved scenario (seed included), ``until`` and modes under another grid slug."""
-
     digest = spec.run_id.rsplit("-", 1)[1]
     paths = [_out_dir(root, chain) / "runs" / f"{spec.run_id}.parquet"]
     paths += sorted(p for d in reuse for p in (Path(d) / "runs").glob(f"*-{digest}.parquet"))
@@ -184,7 +182,6 @@ def _reuse(root: Path, chain: Chain, spec, reuse: tuple[Path, ...] = ()) -> bool
 
 def _write(write, out: Path, spec) -> None:
     """A run's file, or a one-line OutputError when the disk refuses it (the finished runs stay)."""
-
     try:
         write()
     except OSError as exc:
@@ -334,7 +331,6 @@ def blocking_trips(chains: list[Chain], fleets: pd.DataFrame) -> pd.DataFrame:
     """The trips that kept each policy's search from ending: for every chain and policy whose
     smallest reliable fleet was not found, the trips cancelled or stranded on the largest fleet
     it ran (one row each, with the SOC it departed at and its planned energy)."""
-
     rows = []
     for ch, (_, f) in zip([c for c in chains for _ in c.sweep.modes], fleets.iterrows()):
         if f["search"] == "found" or not ch.files:
