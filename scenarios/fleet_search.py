@@ -104,6 +104,7 @@ class Chain:
     """One grid point x seed of one sweep file: its runs by fleet and its policies' walks.
 
     Mutable on purpose: :func:`run_search` adds each finished run to ``results``."""
+
     sweep: Sweep
     base: RunSpec                      # the grid point x seed, fleet as in the scenario
     start: int
@@ -126,8 +127,8 @@ class Chain:
         needs = [b for b, done in (self.walk(m) for m in self.sweep.modes) if not done]
         return min(needs) if needs else None
 
-    def spec(self, buses: int):
-
+    def spec(self, buses: int) -> RunSpec:
+        """The run of this chain's day with ``fleet.buses`` = ``buses``."""
         b = self.base
         sc = apply_overrides(Scenario.from_dict(b.scenario, f"run {b.run_id}"), {FLEET_KEY: buses})
         d = sc.to_dict()
