@@ -93,7 +93,11 @@ def next_fleet(known: dict[int, bool], start: int, lowest: int, highest: int) ->
     return nxt, False
 
 
-def policy_of(mode: str, scenario: dict) -> str:
+def policy_of(mode: str, scenario: dict, sweep: Sweep | None = None) -> str:
+    """The policy a mode of a run stands for: the sweep file's ``policy`` when it names one,
+    else the mode, the dynamic one without predictions set apart."""
+    if sweep is not None and sweep.policy is not None:
+        return sweep.policy
     if mode == "dynamic" and not scenario["dynamic"]["use_predictions"]:
         return "dynamic_no_predictions"
     return mode
@@ -240,7 +244,7 @@ def run_search(chains: list[Chain], root: Path, workers: int = 1, scheduler: str
                 chain.results[b] = res["summaries"]
                 chain.files[b] = out / "runs" / f"{spec.run_id}.parquet"
                 counts["runs"] += 1
-                verdicts = ", ".join(f"{policy_of(s['mode'], spec.scenario)} "
+                verdicts = ", ".join(f"{policy_of(s['mode'], spec.scenario, chain.sweep)} "
                                      f"{'reliable' if reliable(s) else 'not'}" for s in res["summaries"])
                 log(f"{spec.run_id}: {b} + {chain.spares} buses: {verdicts} ({res['wall_s']:.0f} s)")
             else:
@@ -280,7 +284,7 @@ def fleets_table(chains: list[Chain]) -> pd.DataFrame:
             smallest = smallest if search == "found" else None
             at, first = _at(ch, smallest, mode), _at(ch, ch.start, mode)
             rows.append(dict(
-                policy=policy_of(mode, ch.base.scenario), traffic=ch.base.scenario["meta"]["traffic"],
+                policy=policy_of(mode, ch.base.scenario, ch.sweep), traffic=ch.base.scenario["meta"]["traffic"],
                 seed=ch.base.seed, start_fleet=ch.start + ch.spares, top_fleet=ch.highest + ch.spares,
                 search=search, smallest_fleet=float("nan") if smallest is None else smallest + ch.spares,
                 fleets_run=" ".join(str(b + ch.spares) for b in sorted(ch.results)),
@@ -338,7 +342,7 @@ def blocking_trips(chains: list[Chain], fleets: pd.DataFrame) -> pd.DataFrame:
             continue
         top = max(ch.files)
         _, trips = read_run(ch.files[top])
-        mode = next(m for m in ch.sweep.modes if policy_of(m, ch.base.scenario) == f["policy"])
+        mode = next(m for m in ch.sweep.modes if policy_of(m, ch.base.scenario, ch.sweep) == f["policy"])
         bad = trips[(trips["mode"] == mode) & trips["status"].isin(["cancelled", "stranded"])]
         for t in bad.itertuples():
             rows.append(dict(policy=f["policy"], traffic=f["traffic"], seed=f["seed"], fleet=top + ch.spares,
@@ -351,7 +355,7 @@ def blocking_trips(chains: list[Chain], fleets: pd.DataFrame) -> pd.DataFrame:
 
 
 _POLICY_STYLE = {"static": ("tab:blue", "s", -0.2), "dynamic": ("tab:orange", "o", 0.0),
-                 "dynamic_no_predictions": ("tab:green", "^", 0.2)}
+                 "dynamic_no_predictions": ("tab:green", "^", 0.2), "dynamic_no_margin": ("tab:purple", "D", 0.1)}
 
 
 def plot_fleets(fleets: pd.DataFrame, path: Path) -> None:
@@ -404,7 +408,10 @@ def write_tables(fleets: pd.DataFrame, root: Path, blocking: pd.DataFrame | None
     atomic_write(root / "fleets.csv", lambda tmp: fleets.to_csv(tmp, index=False))
     atomic_write(root / "paired.csv", lambda tmp: table.to_csv(tmp, index=False))
     comparison = pd.concat([fleet_comparison(fleets, "static"),
-                            fleet_comparison(fleets[fleets["policy"] != "static"], "dynamic_no_predictions")],
+                            fleet_comparison(fleets[fleets["policy"] != "static"], "dynamic_no_predictions"),
+                            # an ablation of the dispatcher against the dispatcher it varies
+                            fleet_comparison(fleets[~fleets["policy"].isin(["static", "dynamic_no_predictions"])],
+                                             "dynamic")],
                            ignore_index=True)
     atomic_write(root / "fleet_comparison.csv", lambda tmp: comparison.to_csv(tmp, index=False))
     if blocking is not None:
@@ -447,6 +454,19 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _check_policies_distinct(sweeps: list[Sweep], files: list) -> None:
+    """Two files whose modes go by the same policy name would mix their days in one table row."""
+    seen: dict[str, str] = {}
+    for sweep, f in zip(sweeps, files):
+        scenario = sweep.runs[0].scenario
+        for mode in sweep.modes:
+            name = policy_of(mode, scenario, sweep)
+            if name in seen:
+                raise InputError(f"{f}: policy {name!r} is also {seen[name]}'s; name one of them "
+                                 f"with [sweep] policy")
+            seen[name] = str(f)
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
 
@@ -459,6 +479,7 @@ def main(argv=None) -> int:
         names = [s.name for s in sweeps]
         if len(set(names)) != len(names):
             raise InputError(f"{args.files[names.index(names[-1])]}: [sweep] name {names[-1]!r} used by two files")
+        _check_policies_distinct(sweeps, args.files)
         for d in args.reuse:
             if not (d / "runs").is_dir():
                 raise InputError(f"--reuse: {d}: not a sweep directory (no runs/ in it)")

@@ -10,6 +10,7 @@ A sweep file (TOML) names a base scenario, a grid of overrides and the seeds::
     seeds = [1, 2, 3]
     modes = ["static", "dynamic"]    # both modes run inside each run: same plan, same seed
     until = "07:30"                  # optional: serve only the trips departing before this
+    # policy = "dynamic_no_margin"   # optional, one-mode files: its name in the fleet search
 
     [grid]                           # every combination of these values is one grid point
     traffic = ["light", "heavy"]
@@ -74,7 +75,7 @@ __all__ = ["RunSpec", "Sweep", "apply_overrides", "load_sweep", "read_results", 
 
 MODES = ("static", "dynamic")
 META_KEY = b"ebus.run"  # Parquet file metadata key holding a run's JSON record
-_SWEEP_KEYS = ("name", "base", "seeds", "modes", "until")
+_SWEEP_KEYS = ("name", "base", "seeds", "modes", "until", "policy")
 _RESERVED = ("seed", "scenario.seed", "meta.seed")  # the seed is an axis of its own: [sweep] seeds
 #: a sweep name is one directory under the output root: no separators, no "..", no leading dot
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
@@ -111,6 +112,9 @@ class Sweep:
     grid: tuple[tuple[str, tuple[Any, ...]], ...]
     fixed: tuple[tuple[str, Any], ...]
     runs: tuple[RunSpec, ...]
+    #: the name a one-mode file's policy goes by in the fleet search's tables (an ablation of the
+    #: dispatcher next to the policy it varies); None: the mode's own name
+    policy: str | None = None
 
     @property
     def axes(self) -> tuple[str, ...]:
@@ -175,14 +179,14 @@ def load_sweep(path: str | Path) -> Sweep:
     path = Path(path)
     src = path.name
     doc = _read_sweep_toml(path)
-    name, seeds, modes, until, until_s, base = _parse_sweep_table(src, doc["sweep"])
+    name, seeds, modes, until, until_s, base, policy = _parse_sweep_table(src, doc["sweep"])
     scenario = _base_scenario(src, path, base)
     fixed = _value_items(src, doc, "set")
     grid = _value_items(src, doc, "grid")
     _check_grid(src, grid, fixed)
     runs = _expand_runs(src, scenario, grid, fixed, seeds, modes, until, until_s)
     return Sweep(name, src, base, tuple(seeds), tuple(modes), until,
-                 tuple((k, tuple(v)) for k, v in grid), tuple(fixed), tuple(runs))
+                 tuple((k, tuple(v)) for k, v in grid), tuple(fixed), tuple(runs), policy)
 
 
 def _read_sweep_toml(path: Path) -> dict:
@@ -208,7 +212,7 @@ def _read_sweep_toml(path: Path) -> dict:
 
 
 def _parse_sweep_table(src: str, sw: dict):
-    """``[sweep]``: (name, seeds, modes, until, until_s, base), each checked."""
+    """``[sweep]``: (name, seeds, modes, until, until_s, base, policy), each checked."""
     from scenarios.config import parse_hhmm
 
     unknown = [k for k in sw if k not in _SWEEP_KEYS]
@@ -243,7 +247,15 @@ def _parse_sweep_table(src: str, sw: dict):
     base = sw.get("base", "default")
     if not isinstance(base, str) or not base:
         raise InputError(f"{src}: [sweep] base: expected \"default\" or a scenario file, got {base!r}")
-    return name.strip(), seeds, modes, until, until_s, base
+    policy = sw.get("policy")
+    if policy is not None:
+        if not isinstance(policy, str) or not _NAME.fullmatch(policy):
+            raise InputError(f"{src}: [sweep] policy: expected a plain name (letters, digits, '.', '_', "
+                             f"'-'), got {policy!r}")
+        if len(modes) != 1:
+            raise InputError(f"{src}: [sweep] policy: names the policy of a one-mode file, "
+                             f"this one has modes {modes!r}")
+    return name.strip(), seeds, modes, until, until_s, base, policy
 
 
 def _base_scenario(src: str, path: Path, base: str):

@@ -24,7 +24,7 @@ base = "default"
 seeds = [1]
 until = "06:20"
 modes = ["static"]
-
+{extra}
 [grid]
 {grid}
 
@@ -35,9 +35,9 @@ modes = ["static"]
 """
 
 
-def _file(tmp: Path, name: str, grid: str = 'traffic = ["light"]') -> Path:
+def _file(tmp: Path, name: str, grid: str = 'traffic = ["light"]', extra: str = "") -> Path:
     path = tmp / f"{name}.toml"
-    path.write_text(DAY.format(name=name, grid=grid))
+    path.write_text(DAY.format(name=name, grid=grid, extra=extra))
     return path
 
 
@@ -126,6 +126,28 @@ def test_a_filter_no_file_has_is_bad_input(tmp_path, capsys, flags, problem):
     assert capsys.readouterr().err.strip() == f"error: {problem}"
 
 
+def test_two_files_of_one_policy_name_are_bad_input(tmp_path, capsys):
+    # the same policy in two files would mix two days in one row of the tables
+    args = [str(_file(tmp_path, "a")), str(_file(tmp_path, "b")), "--out", str(tmp_path / "o")]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "b.toml: policy 'static' is also" in err and "[sweep] policy" in err
+
+
+@pytest.mark.parametrize("extra, problem", [
+    ('policy = "a/b"', "[sweep] policy: expected a plain name"),
+    ('policy = "x"\nmodes = ["static", "dynamic"]', "names the policy of a one-mode file"),
+])
+def test_a_bad_policy_name_is_bad_input(tmp_path, capsys, extra, problem):
+    text = DAY.format(name="p", grid='traffic = ["light"]', extra=extra)
+    if "modes = [\"static\", \"dynamic\"]" in extra:
+        text = text.replace('modes = ["static"]\n', "", 1)
+    (tmp_path / "p.toml").write_text(text)
+    assert main([str(tmp_path / "p.toml"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and problem in err and "p.toml" in err
+
+
 def test_reuse_must_be_a_sweep_directory(tmp_path, capsys):
     assert main([str(_file(tmp_path, "day")), "--reuse", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
     assert "--reuse" in capsys.readouterr().err
@@ -180,6 +202,19 @@ def test_reuse_takes_the_same_day_under_another_slug(searched, tmp_path, capsys)
     counts = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert (counts["runs"], counts["reused"]) == (0, 2)
     assert pd.read_csv(tmp_path / "o" / "fleets.csv").iloc[0].smallest_fleet == 4
+
+
+@pytest.mark.sumo
+def test_a_named_policy_goes_by_its_name_in_every_table(searched, tmp_path, capsys):
+    day, out = searched
+    # the same day under a policy name (an ablation's file next to the policy it varies)
+    named = _file(tmp_path, "named", extra='policy = "static_named"')
+    capsys.readouterr()
+    assert main([str(named), "--start-buses", "3", "--max-extra", "2", "--reuse", str(out / "day"),
+                 "--out", str(tmp_path / "o")]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["runs"] == 0
+    fleets = pd.read_csv(tmp_path / "o" / "fleets.csv")
+    assert fleets["policy"].tolist() == ["static_named"] and fleets.iloc[0].smallest_fleet == 4
 
 
 @pytest.mark.sumo
