@@ -6,7 +6,8 @@
 
 Each sweep file (the format of :mod:`scenarios.sweep`, without ``"fleet.buses"`` in its grid or
 ``[set]``) gives the day, the policies (its ``modes``; ``"dynamic.use_predictions" = false``
-names the dynamic dispatcher without the on-trip predictions) and the seeds. For every grid
+names the dynamic dispatcher without the on-trip predictions; ``[sweep] policy`` names a one-mode
+file's policy, such as an ablation of the dispatcher) and the seeds. For every grid
 point x seed a *chain* runs the same day (same plan, same seed) with ``fleet.buses`` = B first
 (spares as in the scenario), then, per policy: if the day at B was reliable (no trip cancelled,
 no bus stranded, every trip served) one bus fewer until it is not; otherwise one bus more until
@@ -27,8 +28,9 @@ traffic level and policy, the mean paired difference against ``static`` with its
 t-interval), both printed; ``fleets.png`` (each seed's smallest fleet per policy) and
 ``blocking_trips.csv`` (where a search did not end: the trips cancelled or stranded on the
 largest fleet it ran) and ``fleet_comparison.csv`` (per policy, on how many seeds it needs
-fewer, as many or more buses than static, and dynamic than dynamic without predictions, a
-search not reached counting as above its top fleet; with a sign test).
+fewer, as many or more buses than static, every dynamic policy than dynamic without
+predictions, and a named ablation than dynamic; a search not reached counting as above its
+top fleet; with a sign test).
 
 Exit status (:mod:`scenarios.cli`): 0 every chain finished, 2 bad input (one line on stderr),
 3 some runs failed (their chains stop there; the rest finished), 1 a bug.
