@@ -66,7 +66,6 @@ _AXES = ("traffic", "dynamic.use_predictions")
 DEFAULT_OUT = Path("out/fleet_search")
 
 
-
 def reliable(summary: dict) -> bool:
     """A day is reliable when no trip was cancelled, no bus stranded and every trip served."""
     return (summary["trips_cancelled"] == 0 and summary["stranded_buses"] == 0
@@ -206,7 +205,6 @@ def run_search(chains: list[Chain], root: Path, workers: int = 1, scheduler: str
     keeps every finished run and a restart goes on from them. ``reuse``: sweep directories whose
     runs of the same day count as run (see :func:`_reuse`); they are read, not copied."""
     import distributed
-
 
     counts = {"chains": len(chains), "runs": 0, "reused": 0, "failed": 0}
     client = cluster = None
@@ -357,7 +355,10 @@ def blocking_trips(chains: list[Chain], fleets: pd.DataFrame) -> pd.DataFrame:
 
 
 _POLICY_STYLE = {"static": ("tab:blue", "s", -0.2), "dynamic": ("tab:orange", "o", 0.0),
-                 "dynamic_no_predictions": ("tab:green", "^", 0.2), "dynamic_no_margin": ("tab:purple", "D", 0.1)}
+                 "dynamic_no_predictions": ("tab:green", "^", 0.2)}
+#: policies named by a sweep file (``[sweep] policy``), in the order of their names
+_NAMED_STYLES = (("tab:purple", "D", 0.1), ("tab:brown", "v", -0.1), ("tab:pink", "P", 0.3),
+                 ("tab:olive", "X", -0.3))
 
 
 def plot_fleets(fleets: pd.DataFrame, path: Path) -> None:
@@ -368,13 +369,15 @@ def plot_fleets(fleets: pd.DataFrame, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    named = sorted(p for p in fleets["policy"].unique() if p not in _POLICY_STYLE)
+    style = {**_POLICY_STYLE, **{p: _NAMED_STYLES[k % len(_NAMED_STYLES)] for k, p in enumerate(named)}}
     levels = sorted(fleets["traffic"].unique())
     fig, axs = plt.subplots(1, len(levels), figsize=(6.5 * len(levels), 5.0), squeeze=False)
     for ax, level in zip(axs.flat, levels):
         f = fleets[fleets["traffic"] == level]
         top = int(f["top_fleet"].max())
         for policy, g in f.groupby("policy"):
-            color, marker, dx = _POLICY_STYLE.get(policy, ("0.3", "x", 0.0))
+            color, marker, dx = style[policy]
             hit, miss = g["search"] == "found", g["search"] == "not reached"
             if hit.any():
                 ax.scatter(g.loc[hit, "seed"] + dx, g.loc[hit, "smallest_fleet"], color=color, marker=marker,
@@ -402,7 +405,7 @@ def plot_fleets(fleets: pd.DataFrame, path: Path) -> None:
 
 
 def write_tables(fleets: pd.DataFrame, root: Path, blocking: pd.DataFrame | None = None) -> pd.DataFrame:
-
+    """Every table and the plot into ``root``; returns the paired table."""
     cols = ("smallest_fleet", "late_3min_at_smallest", "net_cost_eur_at_smallest",
             "late_3min_at_start", "net_cost_eur_at_start")
     table = pd.concat([paired(fleets, c) for c in cols], ignore_index=True)
@@ -436,7 +439,6 @@ def _only(chains: list[Chain], flag: str, wanted, key) -> list[Chain]:
 
 
 def _parser() -> argparse.ArgumentParser:
-
     ap = argparse.ArgumentParser(prog="python -m scenarios.fleet_search", description=__doc__.splitlines()[0],
                                  formatter_class=HelpFormatter,
                                  epilog="exit status: 0 done, 2 bad input, 3 some runs failed, 1 a bug")
@@ -473,7 +475,6 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
 
     def body() -> int:
-
         check_cluster_arguments(args)
         if args.max_extra < 0:
             raise InputError(f"--max-extra: expected an integer >= 0, got {args.max_extra}")

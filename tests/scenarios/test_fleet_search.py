@@ -23,7 +23,7 @@ name = "{name}"
 base = "default"
 seeds = [1]
 until = "06:20"
-modes = ["static"]
+modes = {modes}
 {extra}
 [grid]
 {grid}
@@ -35,9 +35,10 @@ modes = ["static"]
 """
 
 
-def _file(tmp: Path, name: str, grid: str = 'traffic = ["light"]', extra: str = "") -> Path:
+def _file(tmp: Path, name: str, grid: str = 'traffic = ["light"]', extra: str = "",
+          modes: str = '["static"]') -> Path:
     path = tmp / f"{name}.toml"
-    path.write_text(DAY.format(name=name, grid=grid, extra=extra))
+    path.write_text(DAY.format(name=name, grid=grid, extra=extra, modes=modes))
     return path
 
 
@@ -134,16 +135,13 @@ def test_two_files_of_one_policy_name_are_bad_input(tmp_path, capsys):
     assert "\n" not in err and "b.toml: policy 'static' is also" in err and "[sweep] policy" in err
 
 
-@pytest.mark.parametrize("extra, problem", [
-    ('policy = "a/b"', "[sweep] policy: expected a plain name"),
-    ('policy = "x"\nmodes = ["static", "dynamic"]', "names the policy of a one-mode file"),
+@pytest.mark.parametrize("policy, modes, problem", [
+    ('"a/b"', '["static"]', "[sweep] policy: expected a plain name"),
+    ('"x"', '["static", "dynamic"]', "names the policy of a one-mode file"),
 ])
-def test_a_bad_policy_name_is_bad_input(tmp_path, capsys, extra, problem):
-    text = DAY.format(name="p", grid='traffic = ["light"]', extra=extra)
-    if "modes = [\"static\", \"dynamic\"]" in extra:
-        text = text.replace('modes = ["static"]\n', "", 1)
-    (tmp_path / "p.toml").write_text(text)
-    assert main([str(tmp_path / "p.toml"), "--out", str(tmp_path / "o")]) == 2
+def test_a_bad_policy_name_is_bad_input(tmp_path, capsys, policy, modes, problem):
+    path = _file(tmp_path, "p", extra=f"policy = {policy}", modes=modes)
+    assert main([str(path), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and problem in err and "p.toml" in err
 
