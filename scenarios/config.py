@@ -67,7 +67,9 @@ class Rule:
 
     ``key``: file key (default: the field name); ``scale``: SI value = file value * scale;
     ``lo``/``hi``: bounds on the file value (``lo_open``: strict); ``choices``: allowed
-    strings; ``time``: an ``"HH:MM"`` time of day stored as seconds.
+    strings; ``time``: an ``"HH:MM"`` time of day stored as seconds; ``omit_default``:
+    :meth:`Scenario.to_dict` leaves the field out while it holds its default, so a key added
+    after results were stored keeps their run ids (``scenarios.sweep.run_id_of`` hashes it).
     """
 
     key: str | None = None
@@ -77,6 +79,7 @@ class Rule:
     lo_open: bool = False
     choices: tuple[str, ...] | None = None
     time: bool = False
+    omit_default: bool = False
 
 
 def rule(default: Any = MISSING, **kw) -> Any:
@@ -177,7 +180,8 @@ _EXTERNAL_RULES: dict[type, dict[str, Rule]] = {
     DynamicConfig: {"horizon_s": _POS, "replan_interval_s": _POS, "stage_window_s": _POS,
                     "energy_margin": Rule(lo=0.5, hi=3.0), "buffer_soc": _SOC, "max_late_s": Rule(lo=0.0),
                     "max_delay_s": Rule(lo=0.0), "min_charge_s": Rule(lo=0.0), "ema_alpha": _SOC,
-                    "plan_on": Rule(choices=("point", "p90"))},
+                    "plan_on": Rule(choices=("point", "p90")), "margin_rule": Rule(choices=("fixed", "spread"), omit_default=True),
+                    "spread_z": Rule(lo=0.0, hi=5.0, omit_default=True)},
     ReplanWeights: {f.name: Rule(lo=0.0) for f in dataclasses.fields(ReplanWeights)},
     # [planning] is StaticPlanConfig itself: every field is a key, the class checks the values;
     # only the unit of min_charge_min is mapped here
@@ -236,8 +240,10 @@ def _parse(cls: type, table: Any, path: str, src: str, si: bool = False, **extra
 def _plain(obj: Any) -> Any:
     """Dataclasses, tuples and mappings -> dicts and lists of JSON-able leaves (field names)."""
     if dataclasses.is_dataclass(obj):
+        cls = type(obj)
         return {f.name: _plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)
-                if f.init and not f.metadata.get("internal")}
+                if f.init and not f.metadata.get("internal")
+                and not (_rule_of(cls, f).omit_default and getattr(obj, f.name) == f.default)}
     if isinstance(obj, (list, tuple)):
         return [_plain(v) for v in obj]
     if isinstance(obj, Mapping):

@@ -5,7 +5,10 @@ Every ``replan_interval_s`` (and at once after any bus changes state, or a vetoe
 1. learns, per line, the ratio actual/planned trip energy (EMA over completed trips) and the
    ratio of the ECP's current on-line predictions E_trip (their P90 with ``plan_on = "p90"``)
    to the planned energy of trips under way; the larger of the two (conservative) scales the planned energy of upcoming trips of that
-   line, times ``energy_margin``; durations are scaled the same way from predicted arrivals;
+   line, times ``energy_margin`` (``margin_rule = "fixed"``) or plus ``spread_z`` exponentially
+   weighted standard deviations of the line's completed ratios (``"spread"``: a margin as wide as
+   the line's trips scatter, the fixed one until the line has two); durations are scaled the same
+   way from predicted arrivals;
 2. predicts each bus's availability: idle/charging -> now, where it stands, soc*C; on a trip ->
    ECP predicted arrival at the destination with soc*C - (E_trip - energy used so far); deadheading
    -> its ETA at the deadhead destination;
@@ -49,6 +52,10 @@ class DynamicConfig:
     #: False: plan on the observed SOC and the per-line ratios of completed trips only (no on-trip
     #: energy or arrival predictions), to measure what the predictions add
     use_predictions: bool = True
+    #: "fixed": a line's estimate is its ratio times ``energy_margin``; "spread": its ratio plus
+    #: ``spread_z`` standard deviations of its completed trips' ratios (module docstring, step 1)
+    margin_rule: str = "fixed"
+    spread_z: float = 1.2816  #: one-sided 90 % of a normal distribution
     weights: ReplanWeights = ReplanWeights()
 
 
@@ -80,6 +87,8 @@ class DynamicDispatcher(BaseDispatcher):
         self.cap_soc = min([instance.fleet.battery.soc_max] + [c.cv_threshold_soc for c in instance.chargers])
         self.ema_e: dict[str, float] = {}
         self.ema_d: dict[str, float] = {}
+        self.var_e: dict[str, float] = {}  # exponentially weighted variance of ema_e's ratios
+        self.n_done: dict[str, int] = {}
         self.seen_last: set[str] = set()
         self.trip_start: dict[str, float] = {}
         self.dh_eta: dict[str, tuple[float, float, str]] = {}
@@ -103,11 +112,22 @@ class DynamicDispatcher(BaseDispatcher):
                 self.seen_last.add(o.last_trip_id)
                 k = self.instance.timetable.index[o.last_trip_id]
                 line = self.line[k]
-                r = o.last_trip_energy_j / max(self.planned_e[k], 1.0)
-                self.ema_e[line] = r if line not in self.ema_e else (1 - a) * self.ema_e[line] + a * r
+                self._learn_energy_ratio(line, o.last_trip_energy_j / max(self.planned_e[k], 1.0))
                 if o.last_trip_arrival_s is not None and o.last_trip_id in self.trip_start:
                     rd = (o.last_trip_arrival_s - self.trip_start[o.last_trip_id]) / self.planned_dur[k]
                     self.ema_d[line] = rd if line not in self.ema_d else (1 - a) * self.ema_d[line] + a * rd
+
+    def _learn_energy_ratio(self, line: str, r: float) -> None:
+        """Fold one completed trip's actual/planned energy ratio into the line's EMA and its
+        exponentially weighted variance (West 1979's incremental form, weight ``ema_alpha``)."""
+        a = self.cfg.ema_alpha
+        self.n_done[line] = self.n_done.get(line, 0) + 1
+        if line not in self.ema_e:
+            self.ema_e[line], self.var_e[line] = r, 0.0
+            return
+        diff = r - self.ema_e[line]
+        self.ema_e[line] = (1 - a) * self.ema_e[line] + a * r  # as before the variance was kept: same bits
+        self.var_e[line] = (1 - a) * (self.var_e[line] + a * diff * diff)
 
     def _ratios(self) -> tuple[dict[str, float], dict[str, float]]:
         cur_e: dict[str, list[float]] = {}
@@ -148,8 +168,14 @@ class DynamicDispatcher(BaseDispatcher):
         return start_s + self.planned_dur[k] * ratio_d.get(self.line[k], glob)
 
     def energy_estimate(self, k: int, ratio_e: dict[str, float]) -> float:
+        """The battery energy trip ``k`` is planned on [J]: the planned energy times the line's
+        ratio (the largest line's before the line has one) and the margin of ``margin_rule``."""
         glob = max(ratio_e.values()) if ratio_e else 1.0
-        return float(self.planned_e[k] * ratio_e.get(self.line[k], glob) * self.cfg.energy_margin)
+        line = self.line[k]
+        ratio = ratio_e.get(line, glob)
+        if self.cfg.margin_rule == "spread" and self.n_done.get(line, 0) >= 2:
+            return float(self.planned_e[k] * (ratio + self.cfg.spread_z * np.sqrt(self.var_e[line])))
+        return float(self.planned_e[k] * ratio * self.cfg.energy_margin)
 
     # -- re-planning ---------------------------------------------------------------------------
     def fleet_state(self, now_s: float, ratio_e: dict[str, float],

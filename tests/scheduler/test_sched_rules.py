@@ -32,7 +32,8 @@ def dispatchers(inst, plan):
     return {"static": StaticDispatcher(plan, inst),
             "static_as_planned": StaticDispatcher(plan, inst, policy="as_planned"),
             "dynamic": DynamicDispatcher(inst, plan),
-            "dynamic_no_predictions": DynamicDispatcher(inst, plan, DynamicConfig(use_predictions=False))}
+            "dynamic_no_predictions": DynamicDispatcher(inst, plan, DynamicConfig(use_predictions=False)),
+            "dynamic_spread_margin": DynamicDispatcher(inst, plan, DynamicConfig(margin_rule="spread"))}
 
 
 @pytest.mark.parametrize("traffic", ["normal", "heavy"])

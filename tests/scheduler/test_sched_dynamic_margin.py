@@ -1,0 +1,62 @@
+"""The dynamic dispatcher's energy margin: fixed, or following each line's spread of trip energy."""
+
+import math
+
+import pandas as pd
+import pytest
+
+from ebus.glossary import J_PER_KWH
+from ecp.errors import InputError
+from scenarios.config import default_scenario
+from scheduler.dynamic import DynamicConfig, DynamicDispatcher
+from scheduler.protocol import BusObservation, BusState
+from tests.scheduler.sched_helpers import two_terminal_instance
+
+RATIOS = [1.0, 1.2, 0.9, 1.1]  # actual / planned energy of four completed trips of line L
+
+
+def learned(config: DynamicConfig, ratios: list[float]) -> DynamicDispatcher:
+    """A dispatcher that has observed trips t0.. of line L complete with these energy ratios."""
+    trips = [(f"t{k}", 3600.0 * k, 3600.0 * k + 1800.0, "A", "B", 20.0) for k in range(len(ratios) + 1)]
+    d = DynamicDispatcher(two_terminal_instance(trips, n_buses=2), None, config)
+    for k, r in enumerate(ratios):
+        end_s = 3600.0 * k + 1800.0
+        d.observe(end_s, [BusObservation("bus_001", 0.8, BusState.IDLE, location="B", last_trip_id=f"t{k}",
+                                         last_trip_energy_j=r * 20.0 * J_PER_KWH, last_trip_arrival_s=end_s)])
+    return d
+
+
+def estimate_kwh(d: DynamicDispatcher) -> float:
+    ratio_e, _ = d._ratios()
+    return d.energy_estimate(len(d.line) - 1, ratio_e) / J_PER_KWH  # the last trip: not yet driven
+
+
+def test_the_spread_margin_is_the_ewm_mean_plus_z_ewm_standard_deviations():
+    cfg = DynamicConfig(margin_rule="spread", spread_z=1.5, ema_alpha=0.3)
+    ewm = pd.Series(RATIOS).ewm(alpha=0.3, adjust=False)  # an independent reference: pandas
+    mean, var = ewm.mean().iloc[-1], ewm.var(bias=True).iloc[-1]
+    assert estimate_kwh(learned(cfg, RATIOS)) == pytest.approx(20.0 * (mean + 1.5 * math.sqrt(var)), rel=1e-12)
+    # a line whose trips scatter more gets the wider margin; the fixed rule ignores the scatter
+    wide = [1.0, 1.4, 0.7, 1.1]
+    assert estimate_kwh(learned(cfg, wide)) > estimate_kwh(learned(cfg, RATIOS))
+    fixed = DynamicConfig(ema_alpha=0.3)
+    assert estimate_kwh(learned(fixed, RATIOS)) == pytest.approx(20.0 * mean * 1.05, rel=1e-12)
+
+
+def test_the_spread_margin_falls_back_to_the_fixed_one_until_a_line_has_two_trips():
+    spread = DynamicConfig(margin_rule="spread")
+    for n in (0, 1):
+        assert estimate_kwh(learned(spread, RATIOS[:n])) == estimate_kwh(learned(DynamicConfig(), RATIOS[:n]))
+    assert estimate_kwh(learned(DynamicConfig(), [])) == pytest.approx(20.0 * 1.05)
+
+
+def test_the_margin_rule_is_a_scenario_key_left_out_of_run_ids_at_its_default():
+    sc = default_scenario()
+    assert "margin_rule" not in sc.to_dict()["dynamic"]  # run ids of stored results stay valid
+    on = sc.replace(**{"dynamic.margin_rule": "spread", "dynamic.spread_z": 2.0})
+    assert on.to_dict()["dynamic"]["margin_rule"] == "spread"
+    assert on.dynamic.spread_z == 2.0
+    with pytest.raises(InputError, match="margin_rule"):
+        sc.replace(**{"dynamic.margin_rule": "wide"})
+    with pytest.raises(InputError, match="spread_z"):
+        sc.replace(**{"dynamic.spread_z": -1.0})
