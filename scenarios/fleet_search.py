@@ -22,7 +22,8 @@ Runs are ordinary sweep runs: ``<out>/<sweep name>/runs/<run_id>.parquet`` with 
 sweep with ``"fleet.buses"`` as its last grid axis would give them, so a restarted search
 reuses every finished run and ``python -m scenarios.report`` reads the directories. Written at
 the end into ``<out>``: ``fleets.csv`` (per policy, traffic level and seed: the smallest
-reliable fleet, and at that fleet the late departures over 3 min and the net charging cost;
+reliable fleet (no trip cancelled, no bus stranded), and at that fleet the late departures over
+3 min, the net charging cost and the trips not served for another reason (SUMO teleported the bus);
 at the start fleet the same and the cancellations and strandings) and ``paired.csv`` (per
 traffic level and policy, the mean paired difference against ``static`` with its 95 %
 t-interval), both printed; ``fleets.png`` (each seed's smallest fleet per policy) and
@@ -67,9 +68,14 @@ DEFAULT_OUT = Path("out/fleet_search")
 
 
 def reliable(summary: dict) -> bool:
-    """A day is reliable when no trip was cancelled, no bus stranded and every trip served."""
-    return (summary["trips_cancelled"] == 0 and summary["stranded_buses"] == 0
-            and summary["trips_served"] == summary["trips_planned"])
+    """A day is reliable when no trip was cancelled and no bus stranded (issue 12's definition).
+
+    A trip that started but was not served for another reason is not held against the day: in
+    the SUMO studies every such trip was one SUMO teleported (a bus stuck for longer than
+    SUMO's time-to-teleport), a simulator artefact that repeats on the same trip at every fleet
+    of a seed; ``fleets.csv`` counts them at the smallest fleet (``not_served_at_smallest``).
+    """
+    return summary["trips_cancelled"] == 0 and summary["stranded_buses"] == 0
 
 
 def next_fleet(known: dict[int, bool], start: int, lowest: int, highest: int) -> tuple[int | None, bool]:
@@ -289,6 +295,9 @@ def fleets_table(chains: list[Chain]) -> pd.DataFrame:
                 search=search, smallest_fleet=float("nan") if smallest is None else smallest + ch.spares,
                 fleets_run=" ".join(str(b + ch.spares) for b in sorted(ch.results)),
                 late_3min_at_smallest=at.get("late_departures_3min", float("nan")),
+                # a reliable day cancels and strands nothing: a trip it did not serve ended early
+                # for another reason (in the SUMO studies always a teleport)
+                not_served_at_smallest=(at["trips_planned"] - at["trips_served"]) if at else float("nan"),
                 net_cost_eur_at_smallest=at.get("net_charging_cost_eur", float("nan")),
                 late_3min_at_start=first.get("late_departures_3min", float("nan")),
                 cancelled_at_start=first.get("trips_cancelled", float("nan")),

@@ -91,6 +91,18 @@ def test_the_table_tells_found_not_reached_and_unfinished(tmp_path):
     assert t["top_fleet"].tolist() == [4, 4, 4] and t["cancelled_at_start"].tolist() == [1, 1, 1]
 
 
+def test_a_trip_sumo_did_not_let_finish_is_counted_not_held_against_the_day(tmp_path):
+    # in SUMO a bus stuck past the time-to-teleport is moved on and its trip is not served: the
+    # same trip at every fleet of a seed, so it must not push the search up
+    ch = chains_of(load_sweep(_file(tmp_path, "day")), 3, 1)[0]
+    ch.results = {2: [_day(2, cancelled=1)], 3: [_day(3)]}
+    t = fleets_table([ch])
+    assert t["search"].iloc[0] == "found" and t["smallest_fleet"].iloc[0] == 3
+    assert t["not_served_at_smallest"].iloc[0] == 1
+    ch.results = {3: [_day(4, stranded=1)], 4: [_day(3, stranded=1)]}
+    assert fleets_table([ch])["search"].iloc[0] == "not reached"
+
+
 def test_the_comparison_keeps_the_seeds_a_policy_never_made():
     nan = float("nan")
     rows = [  # seed: (static, dynamic) as (search, smallest)
