@@ -10,8 +10,8 @@ names the dynamic dispatcher without the on-trip predictions; ``[sweep] policy``
 file's policy, such as an ablation of the dispatcher) and the seeds. For every grid
 point x seed a *chain* runs the same day (same plan, same seed) with ``fleet.buses`` = B first
 (spares as in the scenario), then, per policy: if the day at B was reliable (no trip cancelled,
-no bus stranded, every trip served) one bus fewer until it is not; otherwise one bus more until
-it is, at most B + K. The policy's smallest reliable fleet is the first fleet of that walk that
+no bus stranded; a trip SUMO teleported is counted, not held against the day) one bus fewer
+until it is not; otherwise one bus more until it is, at most B + K. The policy's smallest reliable fleet is the first fleet of that walk that
 is reliable next to one that is not; it counts the spares. Every mode of a sweep file runs in
 each run, so a run serves every policy of its chain that still needs that fleet.
 
