@@ -291,3 +291,31 @@ def test_full_disk_keeps_the_finished_runs(local_out, tiny_file, tmp_path):
         assert not [p for p in (out / "runs").iterdir() if p.name.startswith(".")]
     finally:
         subprocess.run(["umount", str(disk)], check=True)
+
+
+# ------------------------------------------------------------- the shipped sweep files (no SUMO)
+SHIPPED_SWEEPS = sorted((REPO / "scenarios" / "sweeps").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", SHIPPED_SWEEPS, ids=lambda p: p.stem)
+def test_every_shipped_sweep_file_loads(path):
+    # the files the README and docs/fair.md tell users to run: each parses, every run resolves
+    sweep = load_sweep(path)
+    assert sweep.runs and len({r.run_id for r in sweep.runs}) == len(sweep.runs)
+
+
+def test_the_two_plug_ablation_changes_only_the_plugs():
+    # a comparison holds everything else equal: same grid points, seeds, modes and scenario
+    one = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_static_dynamic.toml")
+    two = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs.toml")
+
+    def without_points(scenario: dict) -> dict:
+        return {**scenario, "chargers": [{k: v for k, v in c.items() if k != "points"}
+                                         for c in scenario["chargers"]]}
+
+    assert one.modes == two.modes and len(one.runs) == len(two.runs)
+    for a, b in zip(one.runs, two.runs):
+        assert (a.point, a.seed) == (b.point, b.seed)
+        assert [c["points"] for c in a.scenario["chargers"]] == [1]
+        assert [c["points"] for c in b.scenario["chargers"]] == [2]
+        assert without_points(a.scenario) == without_points(b.scenario)
