@@ -11,12 +11,16 @@ file's policy, such as an ablation of the dispatcher) and the seeds. For every g
 point x seed a *chain* runs the same day (same plan, same seed) with ``fleet.buses`` = B first
 (spares as in the scenario), then, per policy: if the day at B was reliable (no trip cancelled,
 no bus stranded; a trip SUMO teleported is counted, not held against the day) one bus fewer
-until it is not; otherwise one bus more until it is, at most B + K. The policy's smallest reliable fleet is the first fleet of that walk that
-is reliable next to one that is not; it counts the spares. Every mode of a sweep file runs in
+until it is not; otherwise one bus more until it is, at most B + K. The policy's smallest
+reliable fleet is the first fleet of that walk that is reliable next to one that is not; it
+counts the spares. Every mode of a sweep file runs in
 each run, so a run serves every policy of its chain that still needs that fleet.
 
 The search assumes what it cannot check cheaply: that one more bus does not make a reliable day
-unreliable. The fleets it did not visit are not claimed either way.
+unreliable. The fleets it did not visit are not claimed either way. That assumption does not
+always hold (docs/fair.md round 9: on the two-plug heavy day the dispatcher strands a single bus
+at a fleet above one where it was reliable on 5 of 10 seeds), so read the walk's result with the
+runs it visited.
 
 Runs are ordinary sweep runs: ``<out>/<sweep name>/runs/<run_id>.parquet`` with the run ids a
 sweep with ``"fleet.buses"`` as its last grid axis would give them, so a restarted search
