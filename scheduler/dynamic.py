@@ -14,8 +14,10 @@ Every ``replan_interval_s`` (and at once after any bus changes state, or a vetoe
    -> its ETA at the deadhead destination;
 3. assigns buses to the trips departing within ``horizon_s`` with :func:`scheduler.replan.replan`
    (staged linear_sum_assignment; lateness, deadhead, spare use and block swaps cost; reserve or
-   arrival-SOC violations are infeasible; charging while waiting has value). Only the resulting
-   queues are kept: the next re-plan revises them (receding horizon);
+   arrival-SOC violations are infeasible; charging while waiting has value; with
+   ``weights.strand > 0`` a pair costs its probability of stranding times that weight, the trip's
+   energy taken as normal with the estimate as mean and :meth:`DynamicDispatcher.energy_sd`).
+   Only the resulting queues are kept: the next re-plan revises them (receding horizon);
 4. cancels trips that are due and that no bus can take; sends idle buses without work and below
    soc_max to the nearest charger; buses charge opportunistically whenever idle at a charger.
 
@@ -56,6 +58,10 @@ class DynamicConfig:
     #: ``spread_z`` standard deviations of its completed trips' ratios (module docstring, step 1)
     margin_rule: str = "fixed"
     spread_z: float = 1.2816  #: one-sided 90 % of a normal distribution
+    #: coefficient of variation of a trip's energy for the re-plan's stranding risk (used with
+    #: ``weights.strand > 0``): sigma = energy_cv x the estimate, or the line's learned spread
+    #: when that is wider
+    energy_cv: float = 0.1
     weights: ReplanWeights = ReplanWeights()
 
 
@@ -177,6 +183,17 @@ class DynamicDispatcher(BaseDispatcher):
             return float(self.planned_e[k] * (ratio + self.cfg.spread_z * np.sqrt(self.var_e[line])))
         return float(self.planned_e[k] * ratio * self.cfg.energy_margin)
 
+    def energy_sd(self, k: int, estimate_j: float) -> float:
+        """Standard deviation of trip ``k``'s battery energy [J] for the stranding risk:
+        ``energy_cv`` times the estimate, or the line's learned spread (ratios' exponentially
+        weighted standard deviation times the planned energy, after two completed trips) when
+        that is wider: a line's first trips say little about its scatter."""
+        sd = self.cfg.energy_cv * estimate_j
+        line = self.line[k]
+        if self.n_done.get(line, 0) >= 2:
+            sd = max(sd, float(self.planned_e[k] * np.sqrt(self.var_e[line])))
+        return sd
+
     # -- re-planning ---------------------------------------------------------------------------
     def fleet_state(self, now_s: float, ratio_e: dict[str, float],
                     ratio_d: dict[str, float] | None = None) -> FleetState:
@@ -229,9 +246,11 @@ class DynamicDispatcher(BaseDispatcher):
         tt = self.instance.timetable
         inc = np.array([current.get(tt.trips[k].trip_id, self.incumbent_plan[k]) for k in pend], dtype=int)
         glob_d = max(ratio_d.values()) if ratio_d else 1.0
-        up = UpcomingTrips(self.dep[pend], self.orig[pend], self.dest[pend],
-                           np.array([self.energy_estimate(k, ratio_e) for k in pend]),
-                           np.array([self.planned_dur[k] * ratio_d.get(self.line[k], glob_d) for k in pend]), inc)
+        est = np.array([self.energy_estimate(k, ratio_e) for k in pend])
+        sd = np.array([self.energy_sd(k, e) for k, e in zip(pend, est)]) if self.cfg.weights.strand > 0 else None
+        up = UpcomingTrips(self.dep[pend], self.orig[pend], self.dest[pend], est,
+                           np.array([self.planned_dur[k] * ratio_d.get(self.line[k], glob_d) for k in pend]), inc,
+                           sd)
         b = self.instance.fleet.battery
         dh = self.instance.deadheads
         assign = replan(fs, up, dh.time_s, dh.energy_j, b.capacity_j, b.soc_min, b.reserve_soc, self.cap_soc,

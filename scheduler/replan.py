@@ -10,7 +10,12 @@ destination, predicted energy \hat E_t, duration \hat T_t). With deadhead time/e
     s_bt = e_b + gain_bt - g(l_b, o_t)                  (energy at departure)
     feasible iff s_bt >= reserve*C, s_bt - \hat E_t >= (soc_min + buffer)*C, late_bt <= max_late_s
     cost_bt = w_late late + w_dh h + w_spare [b unused spare] + w_swap [b != incumbent(t)]
-              - w_charge gain/C
+              - w_charge gain/C + w_strand P(strand)_bt
+    P(strand)_bt = Phi(-(s_bt - \hat E_t - soc_min C) / sigma_t)   (only with w_strand > 0)
+
+The last term is the expected cost of a stranding: the trip's energy is taken as normal with mean
+\hat E_t and standard deviation sigma_t, so a bus that would arrive just above the floor costs
+more than one with headroom, and a larger fleet buys safety instead of idle buses.
 
 scipy.optimize.linear_sum_assignment solves each stage (infeasible pairs cost ``BIG`` and are
 dropped), then assigned buses move on: r_b = max(a_bt, d_t) + \hat T_t + tau, l_b = dest_t,
@@ -25,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
+from scipy.special import ndtr
 
 BIG = 1e12
 
@@ -36,6 +42,8 @@ class ReplanWeights:
     unused_spare: float = 3000.0
     swap: float = 60.0
     charge_per_soc: float = 500.0
+    #: cost of one stranding, weighted by its probability (module docstring); 0: no risk term
+    strand: float = 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,6 +66,8 @@ class UpcomingTrips:
     energy_j: np.ndarray
     duration_s: np.ndarray
     incumbent: np.ndarray
+    #: standard deviation of each trip's energy [J]; needed only with ``weights.strand > 0``
+    energy_sd_j: np.ndarray | None = None
 
 
 def replan(fs: FleetState, up: UpcomingTrips, dh_time_s: np.ndarray, dh_energy_j: np.ndarray,
@@ -95,6 +105,11 @@ def replan(fs: FleetState, up: UpcomingTrips, dh_time_s: np.ndarray, dh_energy_j
         w = weights
         cost = (w.late_per_s * late + w.deadhead_per_s * h + w.unused_spare * spare[:, None]
                 + w.swap * (bus_ids[:, None] != up.incumbent[T][None, :]) - w.charge_per_soc * gain / capacity_j)
+        if w.strand > 0.0:
+            if up.energy_sd_j is None:
+                raise ValueError("weights.strand > 0 needs UpcomingTrips.energy_sd_j")
+            headroom = end - soc_min * capacity_j
+            cost = cost + w.strand * ndtr(-headroom / np.maximum(up.energy_sd_j[T], 1.0)[None, :])
         cost = np.where(feas, cost, BIG)
         r, c = linear_sum_assignment(cost)
         ok = cost[r, c] < BIG

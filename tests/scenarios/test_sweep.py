@@ -319,3 +319,21 @@ def test_the_two_plug_ablation_changes_only_the_plugs():
         assert [c["points"] for c in a.scenario["chargers"]] == [1]
         assert [c["points"] for c in b.scenario["chargers"]] == [2]
         assert without_points(a.scenario) == without_points(b.scenario)
+
+
+@pytest.mark.parametrize("base, risk", [("fair_fleet_static_dynamic", "fair_fleet_strand_risk"),
+                                        ("fair_fleet_two_plugs", "fair_fleet_two_plugs_strand_risk")])
+def test_the_strand_risk_files_change_only_the_risk_weight(base, risk):
+    a_sweep = load_sweep(REPO / "scenarios" / "sweeps" / f"{base}.toml")
+    b_sweep = load_sweep(REPO / "scenarios" / "sweeps" / f"{risk}.toml")
+
+    def without_strand(scenario: dict) -> dict:
+        dyn = scenario["dynamic"]
+        return {**scenario, "dynamic": {**dyn, "weights": {k: v for k, v in dyn["weights"].items() if k != "strand"}}}
+
+    assert tuple(b_sweep.modes) == ("dynamic",) and len(a_sweep.runs) == len(b_sweep.runs)
+    for a, b in zip(a_sweep.runs, b_sweep.runs):
+        assert (a.point, a.seed) == (b.point, b.seed)
+        assert "strand" not in a.scenario["dynamic"]["weights"]
+        assert b.scenario["dynamic"]["weights"]["strand"] == 30_000.0
+        assert without_strand(a.scenario) == without_strand(b.scenario)
