@@ -337,3 +337,39 @@ def test_the_strand_risk_files_change_only_the_risk_weight(base, risk):
         assert "strand" not in a.scenario["dynamic"]["weights"]
         assert b.scenario["dynamic"]["weights"]["strand"] == 30_000.0
         assert without_strand(a.scenario) == without_strand(b.scenario)
+
+
+def test_the_held_out_strand_risk_file_is_the_two_plug_day_on_new_seeds():
+    """Round 10's held-out check: the two-plug risk file's day on seeds 11-20, the weight 0 or
+    30000 and the fleet the only axes besides traffic."""
+    risk = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_strand_risk.toml")
+    held = load_sweep(REPO / "scenarios" / "sweeps" / "fair_two_plugs_strand_risk_heldout.toml")
+    ref = next(r for r in risk.runs if dict(r.point)["traffic"] == "heavy")
+
+    def core(scenario: dict) -> dict:
+        dyn = scenario["dynamic"]
+        weights = {k: v for k, v in dyn["weights"].items() if k != "strand"}
+        meta = {k: v for k, v in scenario["meta"].items() if k != "seed"}
+        fleet = {k: v for k, v in scenario["fleet"].items() if k != "buses"}
+        return {**scenario, "meta": meta, "fleet": fleet, "dynamic": {**dyn, "weights": weights}}
+
+    assert tuple(held.modes) == ("dynamic",) and held.until == risk.until
+    assert sorted({r.seed for r in held.runs}) == list(range(11, 21))
+    assert not {r.seed for r in held.runs} & {r.seed for r in risk.runs}
+    assert {(dict(r.point)["fleet.buses"], r.scenario["dynamic"]["weights"].get("strand", 0.0))
+            for r in held.runs} == {(10, 0.0), (10, 30000.0), (12, 0.0), (12, 30000.0)}
+    for r in held.runs:
+        assert core(r.scenario) == core(ref.scenario)
+
+
+def test_the_no_predictions_risk_file_changes_only_the_predictions():
+    with_p = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_strand_risk.toml")
+    without = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_strand_risk_no_predictions.toml")
+    assert tuple(without.modes) == ("dynamic",) and len(with_p.runs) == len(without.runs)
+    assert without.policy != with_p.policy
+    for a, b in zip(with_p.runs, without.runs):
+        assert (a.point, a.seed) == (b.point, b.seed)
+        assert a.scenario["dynamic"]["use_predictions"] and not b.scenario["dynamic"]["use_predictions"]
+        a_rest = {**a.scenario, "dynamic": {k: v for k, v in a.scenario["dynamic"].items() if k != "use_predictions"}}
+        b_rest = {**b.scenario, "dynamic": {k: v for k, v in b.scenario["dynamic"].items() if k != "use_predictions"}}
+        assert a_rest == b_rest
