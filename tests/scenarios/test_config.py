@@ -107,14 +107,14 @@ def test_planning_table_is_the_static_plan_config(tmp_path):
 def test_dynamic_table_maps_every_field(tmp_path):
     values = {f.name: (7 if f.name != "weights" else None) for f in dataclasses.fields(DynamicConfig)}
     values.update(energy_margin=1.2, buffer_soc=0.05, ema_alpha=0.5, plan_on="p90", use_predictions=False,
-                  margin_rule="spread", spread_z=2.0)
+                  margin_rule="spread", spread_z=2.0, energy_cv=0.2)
     del values["weights"]
     body = "\n".join(f"{k} = {v!r}" if isinstance(v, str) else f"{k} = {str(v).lower()}"
                      if isinstance(v, bool) else f"{k} = {float(v)}" for k, v in values.items())
-    s = load_scenario(_write(tmp_path, MINIMAL + "[dynamic]\n" + body + "\n[dynamic.weights]\nswap = 5.0\n"))
+    s = load_scenario(_write(tmp_path, MINIMAL + "[dynamic]\n" + body + "\n[dynamic.weights]\nswap = 5.0\nstrand = 100.0\n"))
     for k, v in values.items():
         assert getattr(s.dynamic, k) == v, k
-    assert s.dynamic.weights.swap == 5.0
+    assert s.dynamic.weights.swap == 5.0 and s.dynamic.weights.strand == 100.0
 
 
 # (edit applied to MINIMAL, expected message, a regular expression matched from the start)
