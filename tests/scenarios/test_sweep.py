@@ -321,22 +321,31 @@ def test_the_two_plug_ablation_changes_only_the_plugs():
         assert without_points(a.scenario) == without_points(b.scenario)
 
 
+def _without(scenario: dict, *paths: str) -> dict:
+    """``scenario`` with the dotted keys ``paths`` removed (absent ones ignored): what two sweep
+    files must still share when they differ in those keys."""
+    out = dict(scenario)
+    for path in paths:
+        *parents, leaf = path.split(".")
+        node = out
+        for key in parents:
+            node[key] = dict(node[key])  # copy down the path: the run's own dict stays whole
+            node = node[key]
+        node.pop(leaf, None)
+    return out
+
+
 @pytest.mark.parametrize("base, risk", [("fair_fleet_static_dynamic", "fair_fleet_strand_risk"),
                                         ("fair_fleet_two_plugs", "fair_fleet_two_plugs_strand_risk")])
 def test_the_strand_risk_files_change_only_the_risk_weight(base, risk):
     a_sweep = load_sweep(REPO / "scenarios" / "sweeps" / f"{base}.toml")
     b_sweep = load_sweep(REPO / "scenarios" / "sweeps" / f"{risk}.toml")
-
-    def without_strand(scenario: dict) -> dict:
-        dyn = scenario["dynamic"]
-        return {**scenario, "dynamic": {**dyn, "weights": {k: v for k, v in dyn["weights"].items() if k != "strand"}}}
-
     assert tuple(b_sweep.modes) == ("dynamic",) and len(a_sweep.runs) == len(b_sweep.runs)
     for a, b in zip(a_sweep.runs, b_sweep.runs):
         assert (a.point, a.seed) == (b.point, b.seed)
         assert "strand" not in a.scenario["dynamic"]["weights"]
         assert b.scenario["dynamic"]["weights"]["strand"] == 30_000.0
-        assert without_strand(a.scenario) == without_strand(b.scenario)
+        assert _without(a.scenario, "dynamic.weights.strand") == _without(b.scenario, "dynamic.weights.strand")
 
 
 def test_the_held_out_strand_risk_file_is_the_two_plug_day_on_new_seeds():
@@ -345,13 +354,7 @@ def test_the_held_out_strand_risk_file_is_the_two_plug_day_on_new_seeds():
     risk = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_strand_risk.toml")
     held = load_sweep(REPO / "scenarios" / "sweeps" / "fair_two_plugs_strand_risk_heldout.toml")
     ref = next(r for r in risk.runs if dict(r.point)["traffic"] == "heavy")
-
-    def core(scenario: dict) -> dict:
-        dyn = scenario["dynamic"]
-        weights = {k: v for k, v in dyn["weights"].items() if k != "strand"}
-        meta = {k: v for k, v in scenario["meta"].items() if k != "seed"}
-        fleet = {k: v for k, v in scenario["fleet"].items() if k != "buses"}
-        return {**scenario, "meta": meta, "fleet": fleet, "dynamic": {**dyn, "weights": weights}}
+    varied = ("dynamic.weights.strand", "meta.seed", "fleet.buses")
 
     assert tuple(held.modes) == ("dynamic",) and held.until == risk.until
     assert sorted({r.seed for r in held.runs}) == list(range(11, 21))
@@ -359,7 +362,7 @@ def test_the_held_out_strand_risk_file_is_the_two_plug_day_on_new_seeds():
     assert {(dict(r.point)["fleet.buses"], r.scenario["dynamic"]["weights"].get("strand", 0.0))
             for r in held.runs} == {(10, 0.0), (10, 30000.0), (12, 0.0), (12, 30000.0)}
     for r in held.runs:
-        assert core(r.scenario) == core(ref.scenario)
+        assert _without(r.scenario, *varied) == _without(ref.scenario, *varied)
 
 
 def test_the_no_predictions_risk_file_changes_only_the_predictions():
@@ -370,6 +373,4 @@ def test_the_no_predictions_risk_file_changes_only_the_predictions():
     for a, b in zip(with_p.runs, without.runs):
         assert (a.point, a.seed) == (b.point, b.seed)
         assert a.scenario["dynamic"]["use_predictions"] and not b.scenario["dynamic"]["use_predictions"]
-        a_rest = {**a.scenario, "dynamic": {k: v for k, v in a.scenario["dynamic"].items() if k != "use_predictions"}}
-        b_rest = {**b.scenario, "dynamic": {k: v for k, v in b.scenario["dynamic"].items() if k != "use_predictions"}}
-        assert a_rest == b_rest
+        assert _without(a.scenario, "dynamic.use_predictions") == _without(b.scenario, "dynamic.use_predictions")
