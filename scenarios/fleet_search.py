@@ -1,7 +1,7 @@
 """The smallest reliable fleet per policy in SUMO: an adaptive search over ``fleet.buses``.
 
     python -m scenarios.fleet_search SWEEP.toml [SWEEP.toml ...] [--start-buses B]
-        [--max-extra K] [--traffic LEVEL ...] [--seeds SEED ...] [--workers N]
+        [--max-extra K] [--confirm-below K] [--traffic LEVEL ...] [--seeds SEED ...] [--workers N]
         [--scheduler tcp://HOST:PORT] [--reuse DIR ...] [--out DIR]
 
 Each sweep file (the format of :mod:`scenarios.sweep`, without ``"fleet.buses"`` in its grid or
@@ -20,7 +20,12 @@ The search assumes what it cannot check cheaply: that one more bus does not make
 unreliable. The fleets it did not visit are not claimed either way. That assumption does not
 always hold (docs/fair.md round 9: on the two-plug heavy day the dispatcher strands a single bus
 at a fleet above one where it was reliable on 5 of 10 seeds), so read the walk's result with the
-runs it visited.
+runs it visited. ``--confirm-below K`` (default 1: the walk above) asks more before a walk ends:
+the K fleets below its smallest reliable fleet must all have been run and be unreliable; a
+reliable one among them becomes the new smallest and the check goes on below it. With K = 2 a
+single unreliable fleet between reliable ones (a bus stranded by chance at one fleet) no longer
+ends the walk, for about one run more per walk (a walk that is not reliable up to its top fleet
+stays not reached: the fleets below its start are not tried).
 
 Runs are ordinary sweep runs: ``<out>/<sweep name>/runs/<run_id>.parquet`` with the run ids a
 sweep with ``"fleet.buses"`` as its last grid axis would give them, so a restarted search
@@ -82,14 +87,34 @@ def reliable(summary: dict) -> bool:
     return summary["trips_cancelled"] == 0 and summary["stranded_buses"] == 0
 
 
-def next_fleet(known: dict[int, bool], start: int, lowest: int, highest: int) -> tuple[int | None, bool]:
+def next_fleet(known: dict[int, bool], start: int, lowest: int, highest: int,
+               confirm_below: int = 1) -> tuple[int | None, bool]:
     """One policy's walk: ``(fleet to run next, False)`` or ``(smallest reliable fleet, True)``.
 
     ``known`` maps a fleet (``fleet.buses``) to whether its day was reliable. From ``start``
     the walk goes down while reliable and up while not; it ends on the first reliable fleet next
     to an unreliable one, at ``lowest`` when even that is reliable, and with ``None`` when
-    ``highest`` is not reliable.
+    ``highest`` is not reliable. With ``confirm_below`` = K > 1 a found fleet r stands only when
+    r - 1, ..., r - K (those >= ``lowest``) were all run and unreliable: the first of them not
+    run is run next, and a reliable one becomes r (so the walk goes on below it). K = 1 is the
+    plain walk (its r - 1 is always run and unreliable).
     """
+    found, done = _plain_walk(known, start, lowest, highest)
+    if not done or found is None:
+        return found, done
+    r, k = found, 1
+    while k <= confirm_below and r - k >= lowest:
+        below = r - k
+        if below not in known:
+            return below, False
+        if known[below]:  # reliable below an unreliable fleet: the reliability is not monotone here
+            r, k = below, 1
+        else:
+            k += 1
+    return r, True
+
+
+def _plain_walk(known: dict[int, bool], start: int, lowest: int, highest: int) -> tuple[int | None, bool]:
     if start not in known:
         return start, False
     step = -1 if known[start] else +1
@@ -125,6 +150,7 @@ class Chain:
     start: int
     lowest: int
     highest: int
+    confirm_below: int = 1             # see next_fleet
     results: dict[int, list[dict]] = field(default_factory=dict)   # fleet.buses -> summaries
     files: dict[int, Path] = field(default_factory=dict)           # fleet.buses -> its run file
     failed: str | None = None
@@ -133,7 +159,7 @@ class Chain:
         return {b: reliable(next(s for s in ss if s["mode"] == mode)) for b, ss in self.results.items()}
 
     def walk(self, mode: str) -> tuple[int | None, bool]:
-        return next_fleet(self.known(mode), self.start, self.lowest, self.highest)
+        return next_fleet(self.known(mode), self.start, self.lowest, self.highest, self.confirm_below)
 
     def next_buses(self) -> int | None:
         """The fleet to run next (the smallest any unfinished policy needs), or None: done."""
@@ -155,7 +181,8 @@ class Chain:
         return int(self.base.scenario["fleet"]["spares"])
 
 
-def chains_of(sweep, start: int | None, max_extra: int, lowest: int = 1) -> list[Chain]:
+def chains_of(sweep, start: int | None, max_extra: int, lowest: int = 1,
+              confirm_below: int = 1) -> list[Chain]:
     """A chain per run of ``sweep``; ``start`` defaults to the scenario's ``fleet.buses``."""
     src = sweep.source
     for key in (FLEET_KEY,):
@@ -170,7 +197,7 @@ def chains_of(sweep, start: int | None, max_extra: int, lowest: int = 1) -> list
         b0 = int(run.scenario["fleet"]["buses"]) if start is None else start
         if b0 < lowest:
             raise InputError(f"--start-buses: expected an integer >= {lowest}, got {b0}")
-        chains.append(Chain(sweep, run, b0, lowest, b0 + max_extra))
+        chains.append(Chain(sweep, run, b0, lowest, b0 + max_extra, confirm_below))
     return chains
 
 
@@ -296,6 +323,7 @@ def fleets_table(chains: list[Chain]) -> pd.DataFrame:
             rows.append(dict(
                 policy=policy_of(mode, ch.base.scenario, ch.sweep), traffic=ch.base.scenario["meta"]["traffic"],
                 seed=ch.base.seed, start_fleet=ch.start + ch.spares, top_fleet=ch.highest + ch.spares,
+                confirm_below=ch.confirm_below,
                 search=search, smallest_fleet=float("nan") if smallest is None else smallest + ch.spares,
                 fleets_run=" ".join(str(b + ch.spares) for b in sorted(ch.results)),
                 late_3min_at_smallest=at.get("late_departures_3min", float("nan")),
@@ -460,6 +488,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--start-buses", type=int, default=None,
                     help="fleet.buses of every chain's first day (default: the scenario's)")
     ap.add_argument("--max-extra", type=int, default=5, help="at most this many buses above the start")
+    ap.add_argument("--confirm-below", type=int, default=1, metavar="K",
+                    help="a walk ends only when the K fleets below its smallest reliable fleet were "
+                         "run and unreliable (1: the plain walk)")
     add_cluster_arguments(ap)
     ap.add_argument("--traffic", nargs="+", default=None, metavar="LEVEL",
                     help="only the chains of these traffic levels (default: every level of the files)")
@@ -492,6 +523,8 @@ def main(argv=None) -> int:
         check_cluster_arguments(args)
         if args.max_extra < 0:
             raise InputError(f"--max-extra: expected an integer >= 0, got {args.max_extra}")
+        if args.confirm_below < 1:
+            raise InputError(f"--confirm-below: expected an integer >= 1, got {args.confirm_below}")
         sweeps = [load_sweep(f) for f in args.files]
         names = [s.name for s in sweeps]
         if len(set(names)) != len(names):
@@ -501,7 +534,8 @@ def main(argv=None) -> int:
             if not (d / "runs").is_dir():
                 raise InputError(f"--reuse: {d}: not a sweep directory (no runs/ in it)")
         # seed by seed across the files: a cut-short search has every policy of its seeds
-        chains = sorted((c for s in sweeps for c in chains_of(s, args.start_buses, args.max_extra)),
+        chains = sorted((c for s in sweeps for c in chains_of(s, args.start_buses, args.max_extra,
+                                                                 confirm_below=args.confirm_below)),
                         key=lambda c: c.base.seed)
         chains = _only(chains, "--traffic", args.traffic, lambda c: c.base.scenario["meta"]["traffic"])
         chains = _only(chains, "--seeds", args.seeds, lambda c: c.base.seed)

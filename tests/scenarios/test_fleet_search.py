@@ -42,14 +42,16 @@ def _file(tmp: Path, name: str, grid: str = 'traffic = ["light"]', extra: str = 
     return path
 
 
-def _walk(threshold: int, start: int, lowest: int, highest: int) -> tuple[int | None, list[int]]:
+def _walk(threshold, start: int, lowest: int, highest: int, confirm_below: int = 1) -> tuple[int | None, list[int]]:
+    """Run a walk on a day reliable from ``threshold`` buses on, or by ``threshold(b)``."""
+    ok = threshold if callable(threshold) else (lambda b: b >= threshold)
     known, visited = {}, []
     while True:
-        b, done = next_fleet(known, start, lowest, highest)
+        b, done = next_fleet(known, start, lowest, highest, confirm_below)
         if done:
             return b, visited
-        assert b not in known and lowest <= b <= highest
-        known[b] = b >= threshold
+        assert b not in known and lowest <= b
+        known[b] = ok(b)
         visited.append(b)
 
 
@@ -62,6 +64,39 @@ def test_the_walk_finds_a_monotone_threshold(lowest, threshold, start_off, extra
     expected = max(threshold, lowest) if threshold <= highest else None
     assert smallest == expected
     assert visited[0] == start and len(visited) <= abs(start - (expected or highest)) + 2
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.booleans(), min_size=12, max_size=12), st.integers(1, 4), st.integers(0, 6),
+       st.integers(0, 5))
+def test_confirming_below_never_stops_above_a_reliable_fleet_it_was_told_to_check(
+        pattern, lowest, start_off, extra):
+    # any reliability by fleet, monotone or not (pattern[b - 1] for fleet b)
+    ok = lambda b: b > len(pattern) or pattern[b - 1]  # noqa: E731
+    start = lowest + start_off
+    highest = start + extra
+    plain, seen1 = _walk(ok, start, lowest, highest, 1)
+    confirmed, seen2 = _walk(ok, start, lowest, highest, 2)
+    assert set(seen1) <= set(seen2) and seen2[:len(seen1)] == seen1   # the plain walk, then more
+    if plain is None:
+        assert confirmed is None and seen2 == seen1
+        return
+    assert ok(confirmed) and confirmed <= plain
+    for below in (confirmed - 1, confirmed - 2):   # both run and unreliable, or below the lowest
+        assert below < lowest or (below in seen2 and not ok(below))
+    if all(ok(b) == (b >= plain) for b in range(lowest, highest + 1)):   # monotone: one run more at most
+        assert confirmed == plain and len(seen2) <= len(seen1) + 1
+
+
+def test_confirming_below_finds_the_fleets_under_a_chance_stranding():
+    # docs/fair.md round 10, seed 4: reliable at 8-12, one bus stranded at 13, reliable at 14
+    ok = lambda b: 8 <= b <= 12 or b >= 14  # noqa: E731
+    assert _walk(ok, 13, 1, 15, 1) == (14, [13, 14])
+    assert _walk(ok, 13, 1, 15, 2) == (8, [13, 14, 12, 11, 10, 9, 8, 7, 6])
+    assert _walk(ok, 13, 1, 15, 3)[0] == 8
+    assert next_fleet({12: True, 11: False}, 12, 1, 17, 2) == (10, False)
+    assert next_fleet({12: True, 11: False, 10: False}, 12, 1, 17, 2) == (12, True)
+    assert next_fleet({12: True, 11: False}, 12, 11, 17, 2) == (12, True)   # 10 is below the lowest
 
 
 def test_the_walk_by_hand():
@@ -158,6 +193,11 @@ def test_a_bad_policy_name_is_bad_input(tmp_path, capsys, policy, modes, problem
     assert "\n" not in err and problem in err and "p.toml" in err
 
 
+def test_confirm_below_must_be_positive(tmp_path, capsys):
+    assert main([str(_file(tmp_path, "day")), "--confirm-below", "0", "--out", str(tmp_path / "o")]) == 2
+    assert capsys.readouterr().err.strip() == "error: --confirm-below: expected an integer >= 1, got 0"
+
+
 def test_reuse_must_be_a_sweep_directory(tmp_path, capsys):
     assert main([str(_file(tmp_path, "day")), "--reuse", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
     assert "--reuse" in capsys.readouterr().err
@@ -199,6 +239,22 @@ def test_search_down_reuses_finished_runs(searched, capsys):
     assert (counts["runs"], counts["reused"]) == (1, 2)   # 5 is new; 4 and 3 were on disk
     row = pd.read_csv(out / "fleets.csv").iloc[0]
     assert (row.start_fleet, row.smallest_fleet, row.fleets_run) == (5, 4, "3 4 5")
+
+
+@pytest.mark.sumo
+def test_confirming_below_runs_the_fleet_under_the_one_below(searched, tmp_path, capsys):
+    day, out = searched
+    capsys.readouterr()
+    # 3 + 0 cancels, 4 + 0 is reliable: the plain walk ends at 4; confirming two below runs 2 + 0
+    assert main([str(day), "--start-buses", "3", "--max-extra", "2", "--confirm-below", "2",
+                 "--reuse", str(out / "day"), "--workers", "1", "--out", str(tmp_path / "o")]) == 0
+    counts = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert (counts["runs"], counts["reused"]) == (1, 2)
+    row = pd.read_csv(tmp_path / "o" / "fleets.csv").iloc[0]
+    assert (row.smallest_fleet, row.fleets_run, row.confirm_below) == (4, "2 3 4", 2)
+    summary, _, _ = read_results(tmp_path / "o" / "day")
+    two = summary.set_index("fleet.buses").loc[2]
+    assert two["trips_cancelled"] + two["stranded_buses"] > 0   # the new run is a real, unreliable day
 
 
 @pytest.mark.sumo
