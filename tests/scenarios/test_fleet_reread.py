@@ -1,0 +1,71 @@
+"""Re-reading stored walks with the confirm-below rule: on real CSV files, and bad input."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from scenarios.fleet_reread import main, read_runs, reread
+
+# round 10's seed-4 walk of the two-plug day (docs/fair_results/sumo_heavy_round10_runs.csv):
+# one spare, start 13, reliable at 8-12 and 14, a bus stranded at 13 and at 7
+SEED4 = [(7, False), (8, True), (9, True), (10, True), (11, True), (12, True), (13, False), (14, True)]
+
+
+def _table(tmp: Path, rows, name="runs.csv", **extra) -> Path:
+    df = pd.DataFrame([dict(policy=p, seed=s, fleet_total=f, reliable=ok, **extra) for p, s, f, ok in rows])
+    path = tmp / name
+    df.to_csv(path, index=False)
+    return path
+
+
+def test_the_confirmed_walk_asks_for_the_fleet_under_the_one_below(tmp_path):
+    rows = [("risk", 4, f, ok) for f, ok in SEED4] + [("risk", 5, 13, False), ("risk", 5, 14, True)]
+    t = reread(read_runs([_table(tmp_path, rows)]), 13, 16, confirm_below=2).set_index("seed")
+    assert (t.at[4, "plain_status"], t.at[4, "plain_fleet"]) == ("found", 14)
+    assert (t.at[4, "confirmed_status"], t.at[4, "confirmed_fleet"]) == ("needs", 6)
+    assert (t.at[5, "confirmed_status"], t.at[5, "confirmed_fleet"]) == ("needs", 12)
+    assert t.at[4, "fleets_run"] == "7x 8 9 10 11 12 13x 14"
+    # once the fleet it asked for is in the table (unreliable), the walk stands at 8
+    more = _table(tmp_path, [("risk", 4, 6, False)], "more.csv")
+    t = reread(read_runs([_table(tmp_path, rows), more]), 13, 16, confirm_below=2).set_index("seed")
+    assert (t.at[4, "confirmed_status"], t.at[4, "confirmed_fleet"]) == ("found", 8)
+
+
+def test_groups_and_not_reached(tmp_path):
+    rows = [("static", 1, f, False) for f in (13, 14, 15, 16)]
+    path = _table(tmp_path, rows, plugs=2, traffic="heavy")
+    t = reread(read_runs([path]), 13, 16)
+    assert t[["plugs", "traffic", "plain_status", "confirmed_status"]].values.tolist() == \
+        [[2, "heavy", "not reached", "not reached"]]
+
+
+def test_the_command_writes_the_table(tmp_path, capsys):
+    path = _table(tmp_path, [("risk", 4, f, ok) for f, ok in SEED4])
+    assert main([str(path), "--start-fleet", "13", "--top-fleet", "16", "--out", str(tmp_path / "o.csv")]) == 0
+    assert pd.read_csv(tmp_path / "o.csv")["confirmed_fleet"].tolist() == [6]
+    assert "needs" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("content, flags, problem", [
+    ("policy,seed,fleet_total\nrisk,1,13\n", [], "no column 'reliable'"),
+    ("policy,seed,fleet_total,reliable\nrisk,1,13,maybe\n", [], "column 'reliable' must be True or False"),
+    ("policy,seed,fleet_total,reliable\nrisk,1,13,True\nrisk,1,13,False\n", [], "two rows that disagree"),
+    ("policy,seed,fleet_total,reliable\nrisk,1,13,True\n", ["--confirm-below", "0"], "--confirm-below: expected"),
+    ("policy,seed,fleet_total,reliable\nrisk,1,13,True\n", ["--start-fleet", "17"], "--start-fleet/--top-fleet"),
+])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, content, flags, problem):
+    path = tmp_path / "bad.csv"
+    path.write_text(content)
+    args = [str(path), "--start-fleet", "13", "--top-fleet", "16"] + flags
+    if "--start-fleet" in flags:
+        args = [str(path), "--top-fleet", "16"] + flags
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and problem in err
+
+
+def test_a_missing_file_is_bad_input(tmp_path, capsys):
+    assert main([str(tmp_path / "none.csv"), "--start-fleet", "13", "--top-fleet", "16"]) == 2
+    assert "none.csv: no such file" in capsys.readouterr().err
