@@ -9,7 +9,14 @@ the same without the trace
 same bus departures, stepped with nothing read back; with ``--numpy-plant`` also run 1 with
 the numpy fleet step the plant had before its compiled kernel
 (``scenarios.plant.reference.NumpyPlant``, bit-equal results), the before/after of issue 15
-part 1 in one run. Prints JSON with the wall times (step
+part 1 in one run; with ``--sections`` one more traced run whose engine parts are timed
+separately (SUMO's own step, the reading of its results, the plant, the ECP updates, the trip
+records, the trace, the rest of the engine's step and of the driving loop), in ms per step:
+where the overhead sits (the timers add about 1 us per call, so that run is not the ratio's).
+Before the timed runs a short untimed co-simulation (3 buses, 5 simulated minutes) loads the
+compiled kernels of the plant and the ECP (numba's cache, or a compile on a fresh clone): a
+one-time start-up cost like SUMO's, which the timed loops exclude (before 22 Dec 2026 the first
+timed run paid it, about 0.7 s; ``--no-warmup`` measures that way). Prints JSON with the wall times (step
 loops only, start-up excluded) and their ratios, all measured in the same run. The issue-15
 goal is a ratio of at most 1.15 up to 24 buses and 1.3 beyond (200 buses). ``buses_driving_*``
 counts the buses on a trip, ``buses_in_sumo_*`` those SUMO has inserted (only they cost an
@@ -17,7 +24,7 @@ ECP update per step): at 200 buses 7.2 s apart most wait at the terminal to be l
 
     python benchmarks/cosim_overhead.py [--buses 24|100|200] [--minutes 40] [--seed 1]
                                         [--headway-s S] [--repeat 1] [--skip-untraced]
-                                        [--numpy-plant]
+                                        [--numpy-plant] [--sections] [--no-warmup]
 """
 from __future__ import annotations
 
@@ -32,6 +39,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 TARGET_RATIO = 1.15
+#: simulated seconds of the untimed warm-up run
+WARMUP_S = 300.0
 #: the goal beyond 24 buses (issue 15: at most 1.3x bare SUMO at 200 buses)
 TARGET_RATIO_LARGE = 1.3
 
@@ -62,6 +71,51 @@ def run_cosim(built, deps, begin_s, end_s, seed, work, trace_every_s, numpy_plan
         return _run_engine(engine.Engine(setup), deps, end_s)
     finally:
         engine.Plant = Plant
+
+
+#: (owner module, class, method, section) timed by --sections
+SECTIONS = (("scenarios.cosim.engine", "Engine", "step", "engine_step"),
+            ("scenarios.cosim.coupling", "SumoSession", "step", "sumo_step_and_read"),
+            ("scenarios.plant", "Plant", "step", "plant"),
+            ("ecp.online", "OnlineECP", "update", "ecp_updates"),
+            ("scenarios.cosim.trips", "TripLog", "add", "trip_records"),
+            ("scenarios.cosim.engine", "Engine", "_record", "trace"))
+
+
+def run_sections(built, deps, begin_s, end_s, seed, work) -> dict:
+    """One traced co-simulation with the engine's parts timed: ms per step by part."""
+    import importlib
+
+    spent: dict[str, float] = {}
+    saved = []
+
+    def timed(cls, name, label):
+        f = getattr(cls, name)
+        saved.append((cls, name, f))
+
+        def wrapper(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return f(*a, **k)
+            finally:
+                spent[label] = spent.get(label, 0.0) + time.perf_counter() - t0
+        setattr(cls, name, wrapper)
+
+    for module, cls, name, label in SECTIONS:
+        timed(getattr(importlib.import_module(module), cls), name, label)
+    try:
+        wall, steps, _, _, sumo_s = run_cosim(built, deps, begin_s, end_s, seed, work, 1.0)
+    finally:
+        for cls, name, f in saved:
+            setattr(cls, name, f)
+    ms = {k: v / steps * 1e3 for k, v in spent.items()}
+    sumo_ms = sumo_s / steps * 1e3
+    parts = {"sumo_step": sumo_ms, "sumo_read": ms["sumo_step_and_read"] - sumo_ms,
+             "plant": ms.get("plant", 0.0), "ecp_updates": ms.get("ecp_updates", 0.0),
+             "trip_records": ms.get("trip_records", 0.0), "trace": ms.get("trace", 0.0)}
+    parts["engine_rest"] = ms["engine_step"] - sum(v for k, v in parts.items())
+    parts["driving_loop_rest"] = wall / steps * 1e3 - ms["engine_step"]
+    return {f"{k}_ms_per_step": round(v, 4) for k, v in parts.items()}
 
 
 def _run_engine(eng, deps, end_s):
@@ -133,6 +187,10 @@ def main(argv=None) -> int:
     ap.add_argument("--skip-untraced", action="store_true")
     ap.add_argument("--numpy-plant", action="store_true",
                     help="also run the co-simulation with the numpy plant step it had before")
+    ap.add_argument("--no-warmup", action="store_true",
+                    help="no untimed run first: the first timed run loads the compiled kernels")
+    ap.add_argument("--sections", action="store_true",
+                    help="also a traced run with the engine's parts timed (ms per step)")
     args = ap.parse_args(argv)
     problem = bad_arguments(args)
     if problem:
@@ -144,7 +202,10 @@ def main(argv=None) -> int:
     end = begin + args.minutes * 60.0
     deps = departures(("X1", "X2", "X3"), args.buses, begin + 10.0, headway)
     runs = []
+    sections = None
     with tempfile.TemporaryDirectory() as tmp:
+        if not args.no_warmup:  # start-up, untimed: the kernels' first calls load or compile them
+            run_cosim(built, deps[:3], begin, begin + WARMUP_S, args.seed, Path(tmp) / "warmup", 1.0)
         for r in range(max(args.repeat, 1)):
             work = Path(tmp) / f"r{r}"
             cosim, steps, counts, demand, sumo_in = run_cosim(
@@ -157,6 +218,8 @@ def main(argv=None) -> int:
             if args.numpy_plant:
                 cosim_np, *_, sumo_in_np = run_cosim(built, deps, begin, end, args.seed,
                                                      work / "cosim_np", 1.0, numpy_plant=True)
+            if args.sections and r == 0:
+                sections = run_sections(built, deps, begin, end, args.seed, work / "cosim_sections")
             bare, _ = run_bare(built, deps, begin, end, args.seed, work, demand.file)
             runs.append(dict(bare=bare, cosim_np=cosim_np, ratio_np=cosim_np / bare,
                              in_run_np=cosim_np / sumo_in_np, cosim=cosim, cosim_nt=cosim_nt, in_run=cosim / sumo_in,
@@ -174,6 +237,7 @@ def main(argv=None) -> int:
         "benchmark": "cosim_overhead", "network": "adlershof", "traffic": "light",
         "background_trips": demand.n_trips, "buses": args.buses, "seed": args.seed,
         "headway_s": round(headway, 2), "untraced_run": not args.skip_untraced,
+        "warmup_simulated_s": 0.0 if args.no_warmup else WARMUP_S,
         "simulated_s": args.minutes * 60.0, "steps": steps, "repeats": len(runs),
         **counts,  # on a trip (inserted or waiting to be), and inserted into SUMO
         "bare_sumo_s": round(med["bare"], 3), "cosim_s": round(med["cosim"], 3),
@@ -188,6 +252,7 @@ def main(argv=None) -> int:
         "numpy_plant_cosim_s": round(med["cosim_np"], 3) if args.numpy_plant else None,
         "numpy_plant_ratio": round(med["ratio_np"], 3) if args.numpy_plant else None,
         "numpy_plant_ratio_in_run": round(med["in_run_np"], 3) if args.numpy_plant else None,
+        "sections": sections,  # --sections: ms per step by part, from its own timed run
         "target_ratio": target_ratio(args.buses),
         "meets_target": med["ratio"] <= target_ratio(args.buses),
     }

@@ -1,0 +1,41 @@
+"""benchmarks/cosim_overhead.py: a tiny real run in SUMO with its timed sections, and bad arguments."""
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "cosim_overhead.py"
+
+
+def _load():
+    spec = importlib.util.spec_from_file_location("cosim_overhead_benchmark", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+cosim_overhead = _load()
+
+
+@pytest.mark.parametrize("argv, names", [
+    (["--buses", "0"], "--buses"), (["--minutes", "0"], "--minutes"), (["--repeat", "0"], "--repeat"),
+])
+def test_a_bad_argument_is_one_line_naming_it_and_exit_2(argv, names, capsys):
+    assert cosim_overhead.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("cosim_overhead: ") and names in err
+
+
+@pytest.mark.sumo
+def test_the_sections_split_a_real_step(capsys):
+    assert cosim_overhead.main(["--buses", "3", "--minutes", "4", "--skip-untraced", "--sections"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["warmup_simulated_s"] == cosim_overhead.WARMUP_S and out["buses_in_sumo_peak"] == 3
+    sec = out["sections"]
+    # every part was timed in the run: SUMO, its reading, the plant, the ECP, the records
+    for part in ("sumo_step", "sumo_read", "plant", "ecp_updates", "trip_records", "trace"):
+        assert sec[f"{part}_ms_per_step"] > 0.0, part
+    assert out["ratio"] > 1.0 and out["bare_sumo_s"] > 0.0
