@@ -4,7 +4,8 @@
         [--confirm-below K] [--spares S] [--out OUT.csv]
 
 A runs table has one row per (policy, seed, fleet) day a search ran, with the columns
-``policy``, ``seed``, ``fleet_total`` (buses including the spares) and ``reliable``; any of
+``policy``, ``seed``, ``fleet_total`` (buses including the spares) and ``reliable`` (or
+``trips_cancelled`` and ``stranded_buses``, from which it follows as the search decides); any of
 ``traffic`` and ``plugs`` present group the walks too (the tables in ``docs/fair_results/`` are
 such tables). For every walk this replays :func:`scenarios.fleet_search.next_fleet` on the days
 it ran, plainly (``--confirm-below 1``) and with ``K``, and says where each stands: ``found``
@@ -28,7 +29,7 @@ import pandas as pd
 
 from ecp.errors import InputError
 from scenarios.cli import EXIT_OK, HelpFormatter, run_cli
-from scenarios.fleet_search import next_fleet
+from scenarios.fleet_search import next_fleet, reliable
 from scenarios.outputs import atomic_write
 
 __all__ = ["reread", "main"]
@@ -73,6 +74,9 @@ def read_runs(paths: list[Path]) -> pd.DataFrame:
             df = pd.read_csv(path)
         except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
             raise InputError(f"{path}: not a CSV table ({str(exc).splitlines()[0]})") from exc
+        if "reliable" not in df.columns and {"trips_cancelled", "stranded_buses"} <= set(df.columns):
+            df = df.assign(reliable=[reliable(r) for r in df[["trips_cancelled", "stranded_buses"]]
+                                     .to_dict("records")])
         missing = [c for c in _NEEDED if c not in df.columns]
         if missing:
             raise InputError(f"{path}: no column {missing[0]!r} (a runs table has {', '.join(_NEEDED)})")

@@ -66,6 +66,13 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, content, flags, prob
     assert "\n" not in err and problem in err
 
 
+def test_reliable_follows_from_cancellations_and_strandings(tmp_path):
+    path = tmp_path / "runs.csv"
+    path.write_text("policy,seed,fleet_total,trips_cancelled,stranded_buses\n"
+                    "static,1,13,1,0\nstatic,1,14,0,0\nstatic,1,12,0,1\n")
+    assert read_runs([path]).sort_values("fleet_total")["reliable"].tolist() == [False, False, True]
+
+
 def test_a_missing_file_is_bad_input(tmp_path, capsys):
     assert main([str(tmp_path / "none.csv"), "--start-fleet", "13", "--top-fleet", "16"]) == 2
     assert "none.csv: no such file" in capsys.readouterr().err
