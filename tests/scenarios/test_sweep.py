@@ -374,3 +374,16 @@ def test_the_no_predictions_risk_file_changes_only_the_predictions():
         assert (a.point, a.seed) == (b.point, b.seed)
         assert a.scenario["dynamic"]["use_predictions"] and not b.scenario["dynamic"]["use_predictions"]
         assert _without(a.scenario, "dynamic.use_predictions") == _without(b.scenario, "dynamic.use_predictions")
+
+
+def test_the_history_planned_two_plug_file_changes_only_the_plan():
+    """The competent static baseline's fleet search: round 10's two-plug day with the risk term,
+    planned from the history instead of the ECP, static and dynamic both."""
+    risk = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_strand_risk.toml")
+    hist = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_history.toml")
+    assert tuple(hist.modes) == ("static", "dynamic") and hist.policy is None
+    assert len(risk.runs) == len(hist.runs) and hist.until == risk.until
+    for a, b in zip(risk.runs, hist.runs):
+        assert (a.point, a.seed) == (b.point, b.seed)
+        assert (a.scenario["planning"]["energy_source"], b.scenario["planning"]["energy_source"]) == ("ecp", "history")
+        assert _without(a.scenario, "planning.energy_source") == _without(b.scenario, "planning.energy_source")
