@@ -10,7 +10,8 @@ A runs table has one row per (policy, seed, fleet) day a search ran, with the co
 such tables). For every walk this replays :func:`scenarios.fleet_search.next_fleet` on the days
 it ran, plainly (``--confirm-below 1``) and with ``K``, and says where each stands: ``found``
 with its smallest reliable fleet, ``not reached``, or ``needs`` with the fleet the rule would
-run next. Running the needed fleets (``python -m scenarios.fleet_search FILE --seeds S
+run next; then, per group, each policy's confirmed walks against ``static``'s seed by seed
+(fewer, as many, more buses, undecided while a walk needs a run; sign test). Running the needed fleets (``python -m scenarios.fleet_search FILE --seeds S
 --start-buses B --max-extra 0``) and adding their rows answers them; a walk may need more than
 one such round.
 
@@ -29,10 +30,10 @@ import pandas as pd
 
 from ecp.errors import InputError
 from scenarios.cli import EXIT_OK, HelpFormatter, run_cli
-from scenarios.fleet_search import next_fleet, reliable
+from scenarios.fleet_search import fleet_comparison, next_fleet, reliable
 from scenarios.outputs import atomic_write
 
-__all__ = ["reread", "main"]
+__all__ = ["reread", "comparison", "read_runs", "main"]
 
 _NEEDED = ("policy", "seed", "fleet_total", "reliable")
 _GROUPS = ("traffic", "plugs")
@@ -64,6 +65,24 @@ def reread(runs: pd.DataFrame, start_fleet: int, top_fleet: int, confirm_below: 
     return pd.DataFrame(rows)
 
 
+def comparison(table: pd.DataFrame, against: str = "static") -> pd.DataFrame:
+    """The confirmed walks compared seed by seed with ``against``'s, as the search's
+    ``fleet_comparison.csv`` (per group: fewer, same, more, undecided, sign test); empty
+    when ``against`` is not among the policies."""
+    if against not in set(table["policy"]):
+        return pd.DataFrame()
+    groups = [c for c in _GROUPS if c in table.columns]
+    frames = []
+    for key, g in (table.groupby(groups) if groups else [((), table)]):
+        key = key if isinstance(key, tuple) else (key,)
+        label = " ".join(f"{c}={v}" for c, v in zip(groups, key)) or "all"
+        fleets = pd.DataFrame(dict(policy=g["policy"], traffic=label, seed=g["seed"],
+                                   search=g["confirmed_status"].replace("needs", "unfinished"),
+                                   smallest_fleet=g["confirmed_fleet"], top_fleet=float("inf")))
+        frames.append(fleet_comparison(fleets, against).rename(columns={"traffic": "group"}))
+    return pd.concat(frames, ignore_index=True)
+
+
 def read_runs(paths: list[Path]) -> pd.DataFrame:
     """The runs tables, checked: the needed columns, one row per walk and fleet."""
     frames = []
@@ -83,6 +102,12 @@ def read_runs(paths: list[Path]) -> pd.DataFrame:
         if not df["reliable"].isin([True, False]).all():
             raise InputError(f"{path}: column 'reliable' must be True or False")
         frames.append(df.assign(_file=str(path)))
+    for col in _GROUPS:  # a table without a grouping column would be pooled across its values
+        have = [p for p, f in zip(paths, frames) if col in f.columns]
+        if have and len(have) < len(frames):
+            lacking = next(p for p, f in zip(paths, frames) if col not in f.columns)
+            raise InputError(f"{lacking}: no column {col!r} ({have[0]} has one; add it so the walks "
+                             f"group alike)")
     runs = pd.concat(frames, ignore_index=True)
     key = [c for c in _GROUPS if c in runs.columns] + ["policy", "seed", "fleet_total"]
     dup = runs.duplicated(key, keep=False) & ~runs.duplicated(key + ["reliable"], keep=False)
@@ -122,6 +147,7 @@ def main(argv=None) -> int:
             atomic_write(args.out, lambda p: table.to_csv(p, index=False))
         with pd.option_context("display.width", 180, "display.max_rows", 500):
             print(table.to_string(index=False))
+            print(comparison(table).round(3).to_string(index=False))
         return EXIT_OK
 
     return run_cli(body)

@@ -6,7 +6,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from scenarios.fleet_reread import main, read_runs, reread
+from scenarios.fleet_reread import comparison, main, read_runs, reread
 
 # round 10's seed-4 walk of the two-plug day (docs/fair_results/sumo_heavy_round10_runs.csv):
 # one spare, start 13, reliable at 8-12 and 14, a bus stranded at 13 and at 7
@@ -73,6 +73,25 @@ def test_reliable_follows_from_cancellations_and_strandings(tmp_path):
     assert read_runs([path]).sort_values("fleet_total")["reliable"].tolist() == [False, False, True]
 
 
+def test_tables_that_group_differently_are_bad_input(tmp_path, capsys):
+    # a table without the plugs column would be pooled with both plug counts of another
+    a = _table(tmp_path, [("risk", 1, 13, True)], "a.csv", plugs=2)
+    b = _table(tmp_path, [("risk", 1, 12, False)], "b.csv")
+    assert main([str(a), str(b), "--start-fleet", "13", "--top-fleet", "16"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "b.csv: no column 'plugs'" in err
+
+
 def test_a_missing_file_is_bad_input(tmp_path, capsys):
     assert main([str(tmp_path / "none.csv"), "--start-fleet", "13", "--top-fleet", "16"]) == 2
     assert "none.csv: no such file" in capsys.readouterr().err
+
+
+def test_the_comparison_counts_the_confirmed_walks_against_static(tmp_path):
+    rows = ([("static", 1, f, f >= 9) for f in range(7, 14)] + [("dynamic", 1, f, f >= 8) for f in range(6, 14)]
+            + [("static", 2, f, False) for f in (13, 14, 15, 16)] + [("dynamic", 2, f, f != 12) for f in (11, 12, 13)])
+    t = reread(read_runs([_table(tmp_path, rows)]), 13, 16, confirm_below=2)
+    c = comparison(t).iloc[0]
+    # seed 1: 8 against 9, fewer; seed 2: static never reliable, dynamic still needs 10: undecided
+    assert (c.policy, c.fewer, c.same, c.more, c.undecided) == ("dynamic", 1, 0, 0, 1)
+    assert comparison(t[t.policy == "dynamic"]).empty
