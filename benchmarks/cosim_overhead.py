@@ -16,7 +16,8 @@ where the overhead sits (the timers add about 1 us per call, so that run is not 
 Before the timed runs a short untimed co-simulation (3 buses, 5 simulated minutes) loads the
 compiled kernels of the plant and the ECP (numba's cache, or a compile on a fresh clone): a
 one-time start-up cost like SUMO's, which the timed loops exclude (before 22 Dec 2026 the first
-timed run paid it, about 0.7 s; ``--no-warmup`` measures that way). Prints JSON with the wall times (step
+timed run paid it: 0.5 s for the ECP's first update alone, measured in a fresh process; the
+later repeats of ``--repeat`` never did; ``--no-warmup`` measures that way). Prints JSON with the wall times (step
 loops only, start-up excluded) and their ratios, all measured in the same run. The issue-15
 goal is a ratio of at most 1.15 up to 24 buses and 1.3 beyond (200 buses). ``buses_driving_*``
 counts the buses on a trip, ``buses_in_sumo_*`` those SUMO has inserted (only they cost an
