@@ -1,23 +1,13 @@
 """benchmarks/cosim_overhead.py: a tiny real run in SUMO with its timed sections, and bad arguments."""
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "cosim_overhead.py"
+from tests._benchmarks import load_benchmark
 
-
-def _load():
-    spec = importlib.util.spec_from_file_location("cosim_overhead_benchmark", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-cosim_overhead = _load()
+cosim_overhead = load_benchmark("cosim_overhead")
 
 
 @pytest.mark.parametrize("argv, names", [

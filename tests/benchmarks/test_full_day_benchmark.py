@@ -1,24 +1,14 @@
 """benchmarks/full_day.py: its bad arguments (one line, exit 2) and a tiny real day in SUMO."""
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pandas as pd
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "full_day.py"
+from tests._benchmarks import load_benchmark
 
-
-def _load():
-    spec = importlib.util.spec_from_file_location("full_day_benchmark", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-full_day = _load()
+full_day = load_benchmark("full_day")
 
 
 @pytest.mark.parametrize("argv, names", [
