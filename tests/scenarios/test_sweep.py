@@ -387,3 +387,10 @@ def test_the_history_planned_two_plug_file_changes_only_the_plan():
         assert (a.point, a.seed) == (b.point, b.seed)
         assert (a.scenario["planning"]["energy_source"], b.scenario["planning"]["energy_source"]) == ("ecp", "history")
         assert _without(a.scenario, "planning.energy_source") == _without(b.scenario, "planning.energy_source")
+
+
+def test_the_history_planned_static_file_is_the_two_mode_file_static_only():
+    both = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_history.toml")
+    static = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_history_static.toml")
+    assert tuple(static.modes) == ("static",) and static.policy == "static_history"
+    assert [(r.point, r.seed, r.scenario) for r in both.runs] == [(r.point, r.seed, r.scenario) for r in static.runs]
