@@ -110,9 +110,9 @@ def read_runs(paths: list[Path]) -> pd.DataFrame:
                              f"group alike)")
     runs = pd.concat(frames, ignore_index=True)
     key = [c for c in _GROUPS if c in runs.columns] + ["policy", "seed", "fleet_total"]
-    dup = runs.duplicated(key, keep=False) & ~runs.duplicated(key + ["reliable"], keep=False)
-    if dup.any():
-        r = runs[dup].iloc[0]
+    verdicts = runs.groupby(key)["reliable"].transform("nunique")
+    if (verdicts > 1).any():
+        r = runs[verdicts > 1].iloc[0]
         raise InputError(f"{r._file}: policy {r.policy!r}, seed {r.seed}, fleet {r.fleet_total}: "
                          f"two rows that disagree on 'reliable'")
     return runs.drop_duplicates(key).drop(columns="_file")

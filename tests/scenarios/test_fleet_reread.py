@@ -52,6 +52,8 @@ def test_the_command_writes_the_table(tmp_path, capsys):
     ("policy,seed,fleet_total\nrisk,1,13\n", [], "no column 'reliable'"),
     ("policy,seed,fleet_total,reliable\nrisk,1,13,maybe\n", [], "column 'reliable' must be True or False"),
     ("policy,seed,fleet_total,reliable\nrisk,1,13,True\nrisk,1,13,False\n", [], "two rows that disagree"),
+    ("policy,seed,fleet_total,reliable\nrisk,1,13,True\nrisk,1,13,True\nrisk,1,13,False\nrisk,1,13,False\n", [],
+     "two rows that disagree"),
     ("policy,seed,fleet_total,reliable\nrisk,1,13,True\n", ["--confirm-below", "0"], "--confirm-below: expected"),
     ("policy,seed,fleet_total,reliable\nrisk,1,13,True\n", ["--start-fleet", "17"], "--start-fleet/--top-fleet"),
 ])
