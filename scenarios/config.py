@@ -188,7 +188,9 @@ _EXTERNAL_RULES: dict[type, dict[str, Rule]] = {
     # [planning] is StaticPlanConfig itself: every field is a key, the class checks the values;
     # only the unit of min_charge_min is mapped here
     StaticPlanConfig: {"min_charge_s": Rule(key="min_charge_min", scale=60.0),
-                       "parked_power_w": Rule(key="parked_power_kw", scale=1000.0)},
+                       "parked_power_w": Rule(key="parked_power_kw", scale=1000.0),
+                       # came after stored runs: left out of run ids when absent
+                       "history_buses": Rule(omit_default=True)},
     # [parked]: the parked-bus auxiliary rule (scheduler.parked), in minutes and kW
     ParkedAuxRule: {"rule": Rule(choices=PARKED_AUX_RULES),
                     "keep_warm_s": Rule(key="keep_warm_min", scale=60.0, lo=0.0, hi=1440.0),

@@ -3,7 +3,8 @@
     python -m scenarios.planning_history [--scenario FILE] [--days N] [--until HH:MM] [--out DIR]
 
 Each ordinary day is the scenario run in static mode (competent baseline, ECP-planned, so the
-history does not depend on itself) with a seed from :func:`history_seeds`, disjoint from the
+history does not depend on itself; with ``[planning] history_buses`` regular buses when set, so
+it does not depend on the evaluated fleet either) with a seed from :func:`history_seeds`, disjoint from the
 evaluated seeds. The trips that drove their whole route give per line and hourly band the
 running times and battery energies, the idle buses' SOC the parked draw
 (:mod:`scheduler.history`). Writes ``history_trips.parquet`` and ``history.json`` (seeds,
@@ -56,15 +57,25 @@ def history_seeds(n_days: int, base: int = HISTORY_SEED_BASE) -> tuple[int, ...]
 DayRunner = Callable[[Scenario, Path, "str | None"], tuple[pd.DataFrame, pd.DataFrame, float]]
 
 
+def history_scenario(scenario: Scenario) -> Scenario:
+    """The scenario an ordinary day of its history runs: planned on the ECP (so the history does
+    not depend on itself) with ``planning.history_buses`` regular buses when that is set (the
+    history then does not depend on the evaluated ``fleet.buses``)."""
+    planning = dataclasses.replace(scenario.planning, energy_source="ecp")
+    ordinary = dataclasses.replace(scenario, planning=planning)
+    if scenario.planning.history_buses is not None:
+        ordinary = ordinary.replace(**{"fleet.buses": scenario.planning.history_buses})
+    return ordinary
+
+
 def simulate_history(scenario, seeds, out: Path, until: str | None, run_day: DayRunner,
                      workers: int = 1) -> PlanningHistory:
     """Run one ordinary day per seed (static mode, ECP planning) and collect the history.
 
     ``workers`` > 1 runs the days in that many spawned processes (one SUMO each); the history
     is the same as with one (the days are collected in seed order)."""
-    ecp_planning = dataclasses.replace(scenario.planning, energy_source="ecp")
-    days = [(dataclasses.replace(scenario.replace(seed=int(seed)), planning=ecp_planning),
-             out / f"seed_{seed}", until) for seed in seeds]
+    ordinary = history_scenario(scenario)
+    days = [(ordinary.replace(seed=int(seed)), out / f"seed_{seed}", until) for seed in seeds]
     if workers > 1 and len(days) > 1:
         with ProcessPoolExecutor(min(workers, len(days)), mp_context=multiprocessing.get_context("spawn")) as pool:
             results = list(pool.map(run_day, *zip(*days)))
@@ -96,11 +107,14 @@ def code_digest(root: Path = _ROOT, packages=SIMULATING_PACKAGES) -> str:
 
 
 def history_key(scenario: Scenario, until: str | None, code: str | None = None) -> str:
-    """What the history depends on: the scenario without its seed and energy source, ``until``
-    and the simulating code (``code``: :func:`code_digest` by default)."""
-    data = scenario.to_dict()
+    """What the history depends on: the scenario its days run (:func:`history_scenario`) without
+    its seed, energy source and ``history_buses`` (already in ``fleet.buses``), ``until`` and the
+    simulating code (``code``: :func:`code_digest` by default). With ``history_buses`` set,
+    scenarios that differ only in ``fleet.buses`` share one history."""
+    data = history_scenario(scenario).to_dict()
     data["meta"].pop("seed", None)
     data["planning"].pop("energy_source", None)
+    data["planning"].pop("history_buses", None)
     text = json.dumps({"scenario": data, "until": until, "code": code if code is not None else code_digest()},
                       sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]

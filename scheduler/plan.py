@@ -67,6 +67,11 @@ class StaticPlanConfig:
     lns_seed: int = 0
     #: ordinary days simulated for the planning history (energy_source "history")
     history_days: int = 3
+    #: regular buses of the history's ordinary days (None: the scenario's ``fleet.buses``). Set
+    #: it to make the history, and so the plan, independent of the fleet being evaluated: a
+    #: fleet search then plans every fleet on the same measured days, as an operator plans next
+    #: year's fleet from the days its present fleet ran
+    history_buses: int | None = None
     #: the parked-bus rule the executor applies (``[parked]``, set by the wiring, not a
     #: ``[planning]`` key): None books ``parked_power_w`` over the whole gap
     parked_rule: ParkedAuxRule | None = field(default=None, metadata={"internal": True})
@@ -103,6 +108,10 @@ class StaticPlanConfig:
             raise InputError(f"charge_credit_eur_per_kwh: must be >= 0 or None, got {self.charge_credit_eur_per_kwh!r}")
         if not (isinstance(self.history_days, int) and 1 <= self.history_days <= 50):
             raise InputError(f"history_days: must be an integer in [1, 50], got {self.history_days!r}")
+        if self.history_buses is not None and not (isinstance(self.history_buses, int)
+                                                   and not isinstance(self.history_buses, bool)
+                                                   and 1 <= self.history_buses <= 10_000):
+            raise InputError(f"history_buses: must be an integer in [1, 10000] or absent, got {self.history_buses!r}")
         if self.energy_source not in ("ecp", "history"):
             raise InputError(f"energy_source: expected one of ecp, history, got {self.energy_source!r}")
         for name in ("running_time_percentile", "energy_percentile"):

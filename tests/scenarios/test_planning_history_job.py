@@ -43,6 +43,22 @@ def test_history_is_simulated_once_then_read_from_the_cache():
     assert history_key(scenario(), UNTIL) != history_key(scenario(**{"fleet.battery_kwh": 200.0}), UNTIL)
 
 
+def test_a_set_history_fleet_makes_one_history_for_every_evaluated_fleet():
+    from scenarios.planning_history import history_scenario
+
+    fixed = {"planning.history_buses": 5}
+    assert history_scenario(scenario(**fixed, **{"fleet.buses": 9})).fleet.buses == 5
+    assert history_scenario(scenario(**{"fleet.buses": 9})).fleet.buses == 9  # unset: the evaluated fleet
+    first = prepare(scenario(**fixed, **{"fleet.buses": 9}), UNTIL)
+    other = prepare(scenario(**fixed, **{"fleet.buses": 7}), UNTIL)
+    assert other.history["dir"] == first.history["dir"] and other.history["simulated_now_s"] == 0.0
+    # without it each fleet has its own history; the one run with 5 buses is the fixed one's
+    assert history_key(scenario(**{"fleet.buses": 9}), UNTIL) != history_key(scenario(**{"fleet.buses": 7}), UNTIL)
+    assert history_key(scenario(**{"fleet.buses": 5}), UNTIL) == history_key(scenario(**fixed), UNTIL)
+    with pytest.raises(InputError, match=r"\[planning\] history_buses: must be an integer"):
+        scenario(**{"planning.history_buses": 0})
+
+
 def test_a_history_simulated_by_other_code_is_not_reused(tmp_path):
     from scenarios.planning_history import code_digest
 

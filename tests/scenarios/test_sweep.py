@@ -19,7 +19,7 @@ import pandas as pd
 import pytest
 
 from ecp.errors import InputError
-from scenarios.config import default_scenario
+from scenarios.config import Scenario, default_scenario
 from scenarios.sweep import apply_overrides, load_sweep, main, read_results, read_run
 
 REPO = Path(__file__).resolve().parents[2]
@@ -387,6 +387,23 @@ def test_the_history_planned_two_plug_file_changes_only_the_plan():
         assert (a.point, a.seed) == (b.point, b.seed)
         assert (a.scenario["planning"]["energy_source"], b.scenario["planning"]["energy_source"]) == ("ecp", "history")
         assert _without(a.scenario, "planning.energy_source") == _without(b.scenario, "planning.energy_source")
+
+
+def test_the_fixed_history_file_is_the_history_file_with_one_history_fleet():
+    """Every run of the fixed-history file is the history file's run with
+    ``planning.history_buses`` = 15, so all its fleets of a seed plan on one history."""
+    from scenarios.planning_history import history_key  # noqa: PLC0415
+
+    hist = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_history.toml")
+    fixed = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_history_fixed.toml")
+    assert tuple(fixed.modes) == tuple(hist.modes) and fixed.until == hist.until
+    for a, b in zip(hist.runs, fixed.runs):
+        assert (a.point, a.seed) == (b.point, b.seed)
+        assert "history_buses" not in a.scenario["planning"] and b.scenario["planning"]["history_buses"] == 15
+        assert _without(a.scenario, "planning.history_buses") == _without(b.scenario, "planning.history_buses")
+    heavy = Scenario.from_dict(next(r.scenario for r in fixed.runs if dict(r.point)["traffic"] == "heavy"))
+    keys = {history_key(heavy.replace(**{"fleet.buses": n}), fixed.until, code="same") for n in (6, 9, 15)}
+    assert len(keys) == 1
 
 
 def test_the_history_planned_static_file_is_the_two_mode_file_static_only():
