@@ -406,6 +406,16 @@ def test_the_fixed_history_file_is_the_history_file_with_one_history_fleet():
     assert len(keys) == 1
 
 
+def test_the_fixed_history_file_without_predictions_differs_only_there():
+    fixed = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_history_fixed.toml")
+    bare = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_history_fixed_no_predictions.toml")
+    assert tuple(bare.modes) == ("dynamic",) and bare.until == fixed.until
+    for a, b in zip(fixed.runs, bare.runs):
+        assert (a.point, a.seed) == (b.point, b.seed)
+        assert (a.scenario["dynamic"]["use_predictions"], b.scenario["dynamic"]["use_predictions"]) == (True, False)
+        assert _without(a.scenario, "dynamic.use_predictions") == _without(b.scenario, "dynamic.use_predictions")
+
+
 def test_the_history_planned_static_file_is_the_two_mode_file_static_only():
     both = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_history.toml")
     static = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_history_static.toml")
