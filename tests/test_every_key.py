@@ -91,7 +91,7 @@ def _candidates(value, tp):
     if isinstance(value, str):
         return ["p90", "heavy", "milp", "heuristic", "battery", "adaptive", "calibrated", "none", "X9", "x"]
     if value is None:
-        return ["ADL", 1500.0, 3600.0]
+        return ["ADL", 1500.0, 3600.0, 12]  # 12: an optional count (planning.history_buses)
     if isinstance(value, dict):  # per-stop values
         return [{**value, "ADL": 0.5}]
     raise AssertionError(f"no candidate for {value!r}")
