@@ -389,14 +389,18 @@ def test_the_history_planned_two_plug_file_changes_only_the_plan():
         assert _without(a.scenario, "planning.energy_source") == _without(b.scenario, "planning.energy_source")
 
 
-def test_the_fixed_history_file_is_the_history_file_with_one_history_fleet():
-    """Every run of the fixed-history file is the history file's run with
-    ``planning.history_buses`` = 15, so all its fleets of a seed plan on one history."""
+@pytest.mark.parametrize("name, mode", [("fair_fleet_two_plugs_history_fixed", "dynamic"),
+                                        ("fair_fleet_two_plugs_history_fixed_static", "static")])
+def test_the_fixed_history_files_are_the_history_file_with_one_history_fleet(name, mode):
+    """Each policy's fixed-history file is the history file's run with
+    ``planning.history_buses`` = 15 and only its mode, so all its fleets of a seed plan on one
+    history (the static file's policy is static: the search compares the dispatchers with it)."""
     from scenarios.planning_history import history_key  # noqa: PLC0415
 
     hist = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_history.toml")
-    fixed = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_history_fixed.toml")
-    assert tuple(fixed.modes) == tuple(hist.modes) and fixed.until == hist.until
+    fixed = load_sweep(REPO / "scenarios" / "sweeps" / f"{name}.toml")
+    assert tuple(fixed.modes) == (mode,) and fixed.policy is None and fixed.until == hist.until
+    assert len(fixed.runs) == len(hist.runs)
     for a, b in zip(hist.runs, fixed.runs):
         assert (a.point, a.seed) == (b.point, b.seed)
         assert "history_buses" not in a.scenario["planning"] and b.scenario["planning"]["history_buses"] == 15
