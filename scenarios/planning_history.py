@@ -11,7 +11,8 @@ running times and battery energies, the idle buses' SOC the parked draw
 parked draw) into ``--out`` (default ``out/history``); :func:`load_history` reads them back.
 
 The main job (``[planning] energy_source = "history"``) calls :func:`cached_history`: the history
-of the scenario as it stands (every key but the seed and ``energy_source``, and ``--until``) lives
+of the scenario as it stands (every key but the seed and ``energy_source``, and ``--until``; the
+evaluated ``fleet.buses`` replaced by ``history_buses`` when that is set) lives
 in ``<cache>/history/<hash>/`` (``$EBUS_CACHE``, default ``~/.cache/ebus-testbed``, as the
 networks); it is simulated once (``history_days`` static SUMO days, one process per core) and
 read back afterwards. ``energy_source = "history"`` is the default, so the first run of a
