@@ -420,6 +420,17 @@ def test_the_fixed_history_file_without_predictions_differs_only_there():
         assert _without(a.scenario, "dynamic.use_predictions") == _without(b.scenario, "dynamic.use_predictions")
 
 
+@pytest.mark.parametrize("name, base", [("fair_fleet_heldout_predictions", "fair_fleet_static_dynamic"),
+                                        ("fair_fleet_heldout_no_predictions", "fair_fleet_no_predictions")])
+def test_the_held_out_files_are_their_base_on_new_seeds(name, base):
+    held = load_sweep(REPO / "scenarios" / "sweeps" / f"{name}.toml")
+    ref = load_sweep(REPO / "scenarios" / "sweeps" / f"{base}.toml")
+    assert tuple(held.modes) == ("dynamic",) and set(held.seeds).isdisjoint(ref.seeds)
+    ref_dynamic = {a.point: a.scenario for a in ref.runs}
+    for b in held.runs:
+        assert _without(b.scenario, "meta.seed") == _without(ref_dynamic[b.point], "meta.seed")
+
+
 def test_the_history_planned_static_file_is_the_two_mode_file_static_only():
     both = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_history.toml")
     static = load_sweep(REPO / "scenarios" / "sweeps" / "fair_fleet_two_plugs_history_static.toml")
