@@ -73,6 +73,11 @@ def match_nearest(route: Route, x_m: float, y_m: float) -> Match:
     return Match(i, float(s[i]), math.sqrt(float(l2[i])))
 
 
+#: Floats of a tracker's state: the last match (segment, distance, offset), off route,
+#: jumped, the pending jump's distance (nan: none) and its count.
+TRACKER_STATE = 7
+
+
 class RouteTracker:
     """On-line map matching that follows the bus along its route.
 
@@ -102,7 +107,8 @@ class RouteTracker:
     CONFIRM_FIXES = 3
 
     def __init__(self, route: Route, *, gps_noise_m: float = 10.0, off_route_m: float = 40.0,
-                 lookahead_m: float = 60.0) -> None:
+                 lookahead_m: float = 60.0, state: np.ndarray | None = None,
+                 state_offset: int = 0) -> None:
         for name, value in (("gps_noise_m", gps_noise_m), ("off_route_m", off_route_m),
                             ("lookahead_m", lookahead_m)):
             if not (math.isfinite(value) and value > 0):
@@ -112,11 +118,61 @@ class RouteTracker:
         self.gps_noise_m = gps_noise_m
         self.off_route_m = off_route_m
         self.lookahead_m = lookahead_m
+        # The mutable state is TRACKER_STATE floats at ``state_offset`` of ``state``, so that
+        # an OnlineECP keeps it in its own state row, which the compiled update
+        # (ecp._step_kernel) writes; the same array object, not a view, so that copies keep
+        # the two together.
+        self._s = np.zeros(TRACKER_STATE) if state is None else state
+        self._o = state_offset
         self.last = Match(0, float(route.distance_m[0]), 0.0)
         self.off_route = False
         self.jumped = False
-        self._pending: float | None = None
+        self._pending = None
         self._pending_count = 0
+
+    # the state, as the rows of ecp._step_kernel's T_* fields hold it (None as nan)
+    @property
+    def last(self) -> Match:
+        s, o = self._s, self._o
+        return Match(int(s[o]), float(s[o + 1]), float(s[o + 2]))
+
+    @last.setter
+    def last(self, m: Match) -> None:
+        s, o = self._s, self._o
+        s[o], s[o + 1], s[o + 2] = m
+
+    @property
+    def off_route(self) -> bool:
+        return bool(self._s[self._o + 3])
+
+    @off_route.setter
+    def off_route(self, value: bool) -> None:
+        self._s[self._o + 3] = value
+
+    @property
+    def jumped(self) -> bool:
+        return bool(self._s[self._o + 4])
+
+    @jumped.setter
+    def jumped(self, value: bool) -> None:
+        self._s[self._o + 4] = value
+
+    @property
+    def _pending(self) -> float | None:
+        v = float(self._s[self._o + 5])
+        return None if math.isnan(v) else v
+
+    @_pending.setter
+    def _pending(self, value: float | None) -> None:
+        self._s[self._o + 5] = math.nan if value is None else value
+
+    @property
+    def _pending_count(self) -> int:
+        return int(self._s[self._o + 6])
+
+    @_pending_count.setter
+    def _pending_count(self, value: int) -> None:
+        self._s[self._o + 6] = value
 
     def match(self, x_m: float, y_m: float, speed_mps: float = 0.0, dt_s: float = 1.0) -> Match:
         """Match one fix; returns the match (the held last match when off the route)."""

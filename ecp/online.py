@@ -1,7 +1,6 @@
 """The on-line predictor of one bus: eqs. (1)-(15) fed step by step (section II)."""
 from __future__ import annotations
 
-import copy
 import math
 from collections import OrderedDict
 from enum import IntFlag
@@ -12,6 +11,7 @@ import numpy as np
 from .energy import (_TINY_MPS, MAX_MASS_KG, MAX_SPEED_MPS, check_mass_kg, segment_energy_j,
                      segment_kinematics, triangle_time_s)
 from . import _kernels
+from . import _step_kernel as K
 from .errors import InputError
 from .loss import LossMap
 from .matching import RouteTracker
@@ -53,8 +53,8 @@ class ECPEstimate(NamedTuple):
 
 #: The bus has arrived (E_remaining = 0, E_trip = E_consumed as in the paper) when its foot
 #: point is this close to the route's end [m], or standing still this close (GPS noise).
-_ARRIVED_M = 1.0
-_ARRIVED_STANDING_M = 15.0
+_ARRIVED_M = K.ARRIVED_M
+_ARRIVED_STANDING_M = K.ARRIVED_STANDING_M
 
 #: Points of the route over which the state-dependent part of the profile is evaluated first.
 _WINDOW = 24
@@ -112,18 +112,29 @@ class OnlineECP:
             self._kernel_consts = (params.aero_coef_kg_per_m, params.rolling_coef, GRAVITY_MPS2,
                                    params.aux_power_w) + self._kernel_loss
         self._free_rows = self._pack_free(free_v, free_a, free_dt)
-        self._mass: Optional[float] = initial_mass_kg
-        self._mass_registered = False
-        self._energy_j = 0.0
-        self._last_time: Optional[float] = None
-        self._last_power = 0.0
-        self._speed = 0.0
-        self._index = 0
-        self._distance = float(route.distance_m[0])
-        self._start_m = self._distance  # constants of the trip, read every update
+        self._start_m = float(route.distance_m[0])  # constants of the trip, read every update
         self._last_point = route.n_points - 1
         self._end_m = float(route.distance_m[-1])
-        self.last: Optional[ECPEstimate] = None
+        self._tracker_options = dict(tracker_options)
+        # The mutable state is one row of ecp._step_kernel's fields (the attributes below are
+        # views of it): the compiled update writes it for one bus, ecp.fleet.FleetECP for
+        # many buses in one call, with this row a row of its matrix.
+        self._st = np.zeros(K.N_STATE)
+        self._st[[K.S_MASS, K.S_SUF_MASS, K.T_PENDING]] = math.nan
+        self.tracker = (RouteTracker(route, **tracker_options, state=self._st,
+                                     state_offset=K.TRACKER_FIRST)
+                        if route.has_geometry else None)
+        self._mass = initial_mass_kg
+        self._distance = self._start_m
+        self._suf = np.zeros(route.n_points)  # the compiled update's suffix sums, one mass
+        self._seg_rows = (self.tracker._seg.rows if self.tracker is not None
+                          else np.zeros((7, 0)))
+        self._c = self._pack_consts()
+        #: the compiled update runs where the loss is a LossMap (update_xy), and for lon/lat
+        #: fixes also needs the route's GPS fit where it has geometry (update)
+        self._compiled_xy = self._kernel_loss is not None
+        self._compiled_lonlat = self._compiled_xy and (
+            self.tracker is None or route._gps_fit is not None)
 
     # ------------------------------------------------------------------ inputs
     def update(self, time_s: float, lon_deg: float, lat_deg: float, speed_mps: float,
@@ -140,22 +151,43 @@ class OnlineECP:
         mass_ecas_kg : ECAS weight estimate [kg].
         standstill, kneeling, pedal_pressed : vehicle flags.
         """
-        flags = 0
+        if self._compiled_lonlat:
+            return self._step_compiled(time_s, lon_deg, lat_deg, True, speed_mps,
+                                       voltage_v * current_a, mass_ecas_kg, standstill,
+                                       kneeling, pedal_pressed)
         if math.isfinite(lon_deg) and math.isfinite(lat_deg) and self.tracker is not None:
             x, y = self.route.gps_to_xy(lon_deg, lat_deg)
         else:
             x = y = math.nan
-        return self._step(time_s, x, y, speed_mps, voltage_v * current_a, mass_ecas_kg,
-                          standstill, kneeling, pedal_pressed, flags)
+        return self._step_python(time_s, x, y, speed_mps, voltage_v * current_a, mass_ecas_kg,
+                                 standstill, kneeling, pedal_pressed, 0)
 
     def update_xy(self, time_s: float, x_m: float, y_m: float, speed_mps: float,
                   voltage_v: float, current_a: float, mass_ecas_kg: float, standstill: bool,
                   kneeling: bool = False, pedal_pressed: bool = False) -> ECPEstimate:
         """As :meth:`update`, with the position already in the route's x/y [m]."""
-        return self._step(time_s, x_m, y_m, speed_mps, voltage_v * current_a, mass_ecas_kg,
-                          standstill, kneeling, pedal_pressed, 0)
+        if self._compiled_xy:
+            return self._step_compiled(time_s, x_m, y_m, False, speed_mps, voltage_v * current_a,
+                                       mass_ecas_kg, standstill, kneeling, pedal_pressed)
+        return self._step_python(time_s, x_m, y_m, speed_mps, voltage_v * current_a,
+                                 mass_ecas_kg, standstill, kneeling, pedal_pressed, 0)
 
-    def _step(self, time_s, x, y, speed, power, mass_ecas, standstill, kneeling, pedal, flags):
+    def _step_compiled(self, time_s, a, b, lonlat, speed, power, mass_ecas, standstill, kneeling,
+                       pedal) -> ECPEstimate:
+        """:meth:`_step_python` in one compiled call (ecp._step_kernel.step_one)."""
+        # plain floats and bools: one compiled signature whatever numeric types come in
+        err = K.step_one(self._st, self._c, self._route_rows, self._free_rows, self._seg_rows,
+                         self._kernel_loss[0], self._suf, float(time_s), float(a), float(b),
+                         lonlat, float(speed), float(power), float(mass_ecas), bool(standstill),
+                         bool(kneeling), bool(pedal))
+        if err:
+            raise _no_mass_error(mass_ecas)
+        return self.last
+
+    def _step_python(self, time_s, x, y, speed, power, mass_ecas, standstill, kneeling, pedal,
+                     flags):
+        """One update in Python: the reference of the compiled one, and the path for a loss
+        that is not a LossMap."""
         # eq. (14): trapezoidal integral of U I
         if not math.isfinite(power):
             flags |= ECPFlag.BAD_POWER
@@ -184,8 +216,7 @@ class OnlineECP:
             flags |= ECPFlag.MASS_UNREGISTERED
             if self._mass is None:
                 if not mass_ok:
-                    raise InputError(f"OnlineECP: no usable mass yet (ECAS weight {mass_ecas!r} not "
-                                     f"in (0, {MAX_MASS_KG:g}] kg and no initial_mass_kg given)")
+                    raise _no_mass_error(mass_ecas)
                 self._mass = float(mass_ecas)
 
         if 0.0 <= speed <= MAX_SPEED_MPS:  # False for NaN
@@ -401,10 +432,131 @@ class OnlineECP:
                 and mass_factor > 0):
             raise InputError(f"OnlineECP.with_params.mass_factor: must be finite and > 0, "
                              f"got {mass_factor!r}")
-        new = OnlineECP(self.route, params)
-        new.tracker = copy.copy(self.tracker)
-        for name in ("_mass_registered", "_energy_j", "_last_time", "_last_power", "_speed",
-                     "_index", "_distance", "last"):
-            setattr(new, name, getattr(self, name))
+        new = OnlineECP(self.route, params, **self._tracker_options)
+        suffix = new._st[[K.S_SUF_MASS, K.S_SUF_FROM]]  # the suffix sums are the new params'
+        new._st[:] = self._st
+        new._st[[K.S_SUF_MASS, K.S_SUF_FROM]] = suffix
         new._mass = None if self._mass is None else self._mass * float(mass_factor)
         return new
+
+    # ------------------------------------------------------------------ the state row
+    def _bind_state(self, row: np.ndarray) -> None:
+        """Keep the state in ``row`` from now on (its values must already be this
+        predictor's): a row of :class:`ecp.fleet.FleetECP`'s matrix, or a copy of one."""
+        self._st = row
+        if self.tracker is not None:
+            self.tracker._s = row
+
+    def _pack_consts(self) -> np.ndarray:
+        """The constant row of ecp._step_kernel (the route, vehicle, tracker, loss grid and
+        GPS fit) that the compiled update reads."""
+        c = np.zeros(K.N_CONST)
+        p, tr = self.params, self.tracker
+        c[K.C_HAS_TRACKER] = tr is not None
+        c[K.C_FLAT] = self._seg_grade is None
+        c[K.C_START_M], c[K.C_END_M], c[K.C_LAST_POINT] = self._start_m, self._end_m, self._last_point
+        c[K.C_ACCEL2] = self.tables.accel2_mps2
+        c[K.C_MEFF_FACTOR], c[K.C_AERO] = p.effective_mass_factor, p.aero_coef_kg_per_m
+        c[K.C_ROLLING], c[K.C_GRAVITY], c[K.C_AUX_W] = p.rolling_coef, GRAVITY_MPS2, p.aux_power_w
+        if tr is not None:
+            c[K.C_GPS_NOISE_M], c[K.C_OFF_ROUTE_M] = tr.gps_noise_m, tr.off_route_m
+            c[K.C_OFF_ROUTE2] = tr.off_route_m ** 2
+            c[K.C_LOOKAHEAD_M], c[K.C_WEIGHT] = tr.lookahead_m, tr.ALONG_TRACK_WEIGHT
+            c[K.C_CONFIRM] = tr.CONFIRM_FIXES
+        if self._kernel_loss is not None:
+            c[K.C_V0:K.C_NF1 + 1] = self._kernel_loss[1:]
+        fit = self.route._gps_fit
+        if fit is not None:
+            c_lon, c_lat, s_lon, s_lat, cx, cy = fit._coef
+            c[K.C_HAS_GPS] = 1.0
+            c[K.C_LON0], c[K.C_LAT0], c[K.C_SLON], c[K.C_SLAT] = c_lon, c_lat, s_lon, s_lat
+            c[K.C_CX:K.C_CX + 10], c[K.C_CY:K.C_CY + 10] = cx, cy
+        return c
+
+    # the state's fields as the reference path reads them (None as nan)
+    @property
+    def _energy_j(self) -> float:
+        return float(self._st[K.S_ENERGY])
+
+    @_energy_j.setter
+    def _energy_j(self, value: float) -> None:
+        self._st[K.S_ENERGY] = value
+
+    @property
+    def _last_time(self) -> Optional[float]:
+        return float(self._st[K.S_LAST_TIME]) if self._st[K.S_HAS_LAST_TIME] else None
+
+    @_last_time.setter
+    def _last_time(self, value: Optional[float]) -> None:
+        self._st[K.S_HAS_LAST_TIME] = value is not None
+        self._st[K.S_LAST_TIME] = 0.0 if value is None else value
+
+    @property
+    def _last_power(self) -> float:
+        return float(self._st[K.S_LAST_POWER])
+
+    @_last_power.setter
+    def _last_power(self, value: float) -> None:
+        self._st[K.S_LAST_POWER] = value
+
+    @property
+    def _speed(self) -> float:
+        return float(self._st[K.S_SPEED])
+
+    @_speed.setter
+    def _speed(self, value: float) -> None:
+        self._st[K.S_SPEED] = value
+
+    @property
+    def _index(self) -> int:
+        return int(self._st[K.S_INDEX])
+
+    @_index.setter
+    def _index(self, value: int) -> None:
+        self._st[K.S_INDEX] = value
+
+    @property
+    def _distance(self) -> float:
+        return float(self._st[K.S_DISTANCE])
+
+    @_distance.setter
+    def _distance(self, value: float) -> None:
+        self._st[K.S_DISTANCE] = value
+
+    @property
+    def _mass(self) -> Optional[float]:
+        v = float(self._st[K.S_MASS])
+        return None if math.isnan(v) else v
+
+    @_mass.setter
+    def _mass(self, value: Optional[float]) -> None:
+        self._st[K.S_MASS] = math.nan if value is None else value
+
+    @property
+    def _mass_registered(self) -> bool:
+        return bool(self._st[K.S_MASS_REG])
+
+    @_mass_registered.setter
+    def _mass_registered(self, value: bool) -> None:
+        self._st[K.S_MASS_REG] = value
+
+    @property
+    def last(self) -> Optional[ECPEstimate]:
+        """The estimate of the latest update (None before the first)."""
+        st = self._st
+        if not st[K.O_HAS]:
+            return None
+        t, i, d, off, v, m, e, rem, trip, left, bits = st[K.O_TIME:K.O_FLAGS + 1].tolist()
+        return ECPEstimate(t, int(i), d, off, v, m, e, rem, trip, left, int(bits))
+
+    @last.setter
+    def last(self, est: Optional[ECPEstimate]) -> None:
+        st = self._st
+        st[K.O_HAS] = est is not None
+        if est is not None:
+            st[K.O_TIME:K.O_FLAGS + 1] = est
+
+
+def _no_mass_error(mass_ecas) -> InputError:
+    return InputError(f"OnlineECP: no usable mass yet (ECAS weight {mass_ecas!r} not "
+                      f"in (0, {MAX_MASS_KG:g}] kg and no initial_mass_kg given)")
