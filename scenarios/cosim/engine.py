@@ -26,6 +26,7 @@ from ebus.glossary import J_PER_KWH
 from ecp import OnlineECP, Projection
 from ecp.adaptive import AdaptiveECP
 from ecp.errors import InputError
+from ecp.fleet import FleetECP
 from scenarios.plant import FleetDistributions, Plant, SumoState, draw_fleet
 from scenarios.plant.external import ExternalTruthPlant
 from sumo_nets.build import BuiltNetwork, build_network
@@ -36,6 +37,11 @@ from .coupling import SumoSession, write_bus_vtype
 from .setup import EngineSetup
 from .traffic import write_background_demand
 from .trips import TripLog
+
+#: Step the buses' plain predictors in one compiled call (:class:`ecp.fleet.FleetECP`); False
+#: updates each one on its own, the path before it: the same bits, slower (benchmarks and a
+#: test compare the two).
+BATCHED_ECP = True
 
 
 @dataclass
@@ -129,6 +135,10 @@ class Engine:
         #: the deadheads that ended in the last step (arrived or teleported to their end)
         self.ended_deadheads: list[dict] = []
         self._adaptive: list = [None] * n  # each bus's last adaptive ECP: it learns across trips
+        # the plain predictors of the buses on a trip, stepped in one compiled call per step;
+        # _slot[bus] is its bus's slot (-1: none, its predictor updates on its own)
+        self._fleet_ecp = FleetECP(capacity=max(n, 1))
+        self._slot = np.full(n, -1, dtype=np.int64)
         self._bus_of_vehicle: dict[str, int] = {}
         self.charger_power_w = np.zeros(n)
         #: buses parked with their auxiliaries off this step (set by the executor; the plant
@@ -183,6 +193,8 @@ class Engine:
         if self.external:  # SUMO's model computes with the plant's true mass, load included
             self.sumo.set_mass(vid, self.plant.mass_kg[bus])
         self._trip[bus] = TripLog(trip_id, line_id, bus, vid, route, ecp, self.time_s, shadow=shadow)
+        if BATCHED_ECP and FleetECP.supports(ecp):
+            self._slot[bus] = self._fleet_ecp.attach(ecp)
         self._bus_of_vehicle[vid] = bus
         self._xy[bus] = (route.x_m[0], route.y_m[0])
         return vid
@@ -283,21 +295,31 @@ class Engine:
         self.last_truth = truth
         traction_j = truth.traction_power_w * dt
         battery_j = truth.step_energy_j
+        signals = [a[idx] for a in (sig.gps_lon_deg, sig.gps_lat_deg, sig.speed_mps,
+                                     sig.hv_voltage_v, sig.hv_current_a, sig.ecas_weight_kg,
+                                     sig.standstill, sig.kneeling, sig.accelerator_pressed)]
+        slots = self._slot[idx]
+        in_fleet = slots >= 0
+        if in_fleet.any():  # every plain predictor in one call, as each one's own update
+            self._fleet_ecp.update(slots[in_fleet], t, *(a[in_fleet] for a in signals))
+        out = np.zeros((len(idx), 11))
+        out[in_fleet] = self._fleet_ecp.estimates(slots[in_fleet])
         # the buses on a trip, as plain floats once: numpy scalar indexing per bus and signal
         # cost more than the update itself
-        cols = [a[idx].tolist() for a in (sig.gps_lon_deg, sig.gps_lat_deg, sig.speed_mps,
-                                          sig.hv_voltage_v, sig.hv_current_a, sig.ecas_weight_kg,
-                                          sig.standstill, sig.kneeling, sig.accelerator_pressed,
-                                          traction_j, battery_j)]
+        cols = [a.tolist() for a in signals] + [traction_j[idx].tolist(), battery_j[idx].tolist()]
         dist_true = states.odometer_m.astype(float)
         trips = self._trip
-        for b, d, lon, lat, v, u, i, m, still, kneel, pedal, e_trac, e_bat in zip(
-                idx.tolist(), dist_true.tolist(), *cols):
+        for b, d, row, lon, lat, v, u, i, m, still, kneel, pedal, e_trac, e_bat in zip(
+                idx.tolist(), dist_true.tolist(), out.tolist(), *cols):
             log = trips[b]
             if log is None:  # an empty bus on a deadhead: no ECP; its energy is booked below
                 self._deadhead[b].distance_m = d
                 continue
-            log.add(t, d, log.ecp.update(t, lon, lat, v, u, i, m, still, kneel, pedal), e_trac, e_bat)
+            if self._slot[b] >= 0:  # updated above: its outputs are ``row``
+                log.add_values(t, d, row, e_trac, e_bat)
+            else:
+                log.add(t, d, log.ecp.update(t, lon, lat, v, u, i, m, still, kneel, pedal), e_trac,
+                        e_bat)
             if log.shadow is not None:
                 log.add_shadow(log.shadow.update(t, lon, lat, v, u, i, m, still, kneel, pedal))
         if self.setup.probe_every_s > 0 and t >= self._next_probe:
@@ -333,6 +355,9 @@ class Engine:
         self._samples[log.trip_id] = log.samples()
         self._bus_of_vehicle.pop(log.vehicle_id, None)
         self._trip[bus] = None
+        if self._slot[bus] >= 0:
+            self._fleet_ecp.detach(int(self._slot[bus]))
+            self._slot[bus] = -1
         return row
 
     def _record(self, t, idx, states, dist_true, truth) -> None:

@@ -9,7 +9,7 @@ import numpy as np
 
 from ecp import OnlineECP, Route
 from ecp.metrics import wape_at_points_percent
-from ecp.online import ECPFlag
+from ecp.online import ECPEstimate, ECPFlag
 
 from ebus.glossary import J_PER_KWH, M_PER_KM
 
@@ -19,6 +19,10 @@ from ebus.glossary import J_PER_KWH, M_PER_KM
 #: same on a 3 km and a 30 km line: 1 % is 60 m on Adlershof's X1 (5.7 km).
 FINISH_TOLERANCE = 0.01
 _OFF_ROUTE = int(ECPFlag.OFF_ROUTE)  # a plain int: IntFlag's operators are slow per step
+# the fields of an ECPEstimate a trip books, by position
+_DISTANCE, _SPEED, _MASS, _CONSUMED, _TRIP, _TIME_LEFT, _FLAGS = (
+    ECPEstimate._fields.index(f) for f in ("distance_m", "speed_mps", "mass_kg", "energy_consumed_j",
+                                           "energy_trip_j", "time_remaining_s", "flag_bits"))
 
 
 @dataclass
@@ -52,18 +56,27 @@ class TripLog:
     time_remaining_adaptive_s: list = field(default_factory=list)
 
     def add(self, t: float, distance_true_m: float, est, traction_j: float, battery_j: float) -> None:
+        """Book one step: the true distance [m], the predictor's estimate (an
+        :class:`ecp.online.ECPEstimate`) and the step's true traction and battery energy [J]."""
+        self.add_values(t, distance_true_m, est, traction_j, battery_j)
+
+    def add_values(self, t: float, distance_true_m: float, est, traction_j: float,
+                   battery_j: float) -> None:
+        """As :meth:`add`, with ``est`` any sequence of the estimate's fields in their order
+        (a row of :meth:`ecp.fleet.FleetECP.estimates`)."""
         if self.departed_s is None:
             self.departed_s = t
         self.time_s.append(t)
         self.distance_true_m.append(distance_true_m)
-        self.energy_trip_j.append(est.energy_trip_j)
-        self.energy_consumed_j.append(est.energy_consumed_j)
-        self.time_remaining_s.append(est.time_remaining_s)
-        self.distance_ecp_m.append(est.distance_m)
-        self.speed_mps.append(est.speed_mps)
-        self.mass_kg.append(est.mass_kg)
-        self.flag_bits |= est.flag_bits
-        if est.flag_bits & _OFF_ROUTE:
+        self.energy_trip_j.append(est[_TRIP])
+        self.energy_consumed_j.append(est[_CONSUMED])
+        self.time_remaining_s.append(est[_TIME_LEFT])
+        self.distance_ecp_m.append(est[_DISTANCE])
+        self.speed_mps.append(est[_SPEED])
+        self.mass_kg.append(est[_MASS])
+        bits = int(est[_FLAGS])
+        self.flag_bits |= bits
+        if bits & _OFF_ROUTE:
             self.off_route_steps += 1
         self.traction_true_j += traction_j
         self.battery_true_j += battery_j
