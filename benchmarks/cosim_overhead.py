@@ -9,7 +9,9 @@ the same without the trace
 same bus departures, stepped with nothing read back; with ``--numpy-plant`` also run 1 with
 the numpy fleet step the plant had before its compiled kernel
 (``scenarios.plant.reference.NumpyPlant``, bit-equal results), the before/after of issue 15
-part 1 in one run; with ``--sections`` one more traced run whose engine parts are timed
+part 1 in one run; with ``--per-bus-ecp`` also run 1 with every bus's ECP updated on its own
+(``scenarios.cosim.engine.BATCHED_ECP = False``, the path before ``ecp.fleet.FleetECP``'s one
+compiled call per step; the same bits); with ``--sections`` one more traced run whose engine parts are timed
 separately (SUMO's own step, the reading of its results, the plant, the ECP updates, the trip
 records, the trace, the rest of the engine's step and of the driving loop), in ms per step:
 where the overhead sits (the timers add about 1 us per call, so that run is not the ratio's).
@@ -25,7 +27,8 @@ ECP update per step): at 200 buses 7.2 s apart most wait at the terminal to be l
 
     python benchmarks/cosim_overhead.py [--buses 24|100|200] [--minutes 40] [--seed 1]
                                         [--headway-s S] [--repeat 1] [--skip-untraced]
-                                        [--numpy-plant] [--sections] [--no-warmup]
+                                        [--numpy-plant] [--per-bus-ecp] [--sections]
+                                        [--no-warmup]
 """
 from __future__ import annotations
 
@@ -60,7 +63,8 @@ def departures(lines, n_buses, begin_s, headway_s):
     return [(begin_s + k * headway_s, lines[k % len(lines)]) for k in range(n_buses)]
 
 
-def run_cosim(built, deps, begin_s, end_s, seed, work, trace_every_s, numpy_plant=False):
+def run_cosim(built, deps, begin_s, end_s, seed, work, trace_every_s, numpy_plant=False,
+              per_bus_ecp=False):
     from scenarios.cosim import engine
     from scenarios.plant import Plant
     from scenarios.plant.reference import NumpyPlant
@@ -68,22 +72,25 @@ def run_cosim(built, deps, begin_s, end_s, seed, work, trace_every_s, numpy_plan
     setup = engine.EngineSetup(built, len(deps), seed, "light", begin_s, end_s, work,
                                trace_every_s=trace_every_s)
     engine.Plant = NumpyPlant if numpy_plant else Plant  # the engine builds its plant by this name
+    engine.BATCHED_ECP = not per_bus_ecp
     try:
         return _run_engine(engine.Engine(setup), deps, end_s)
     finally:
         engine.Plant = Plant
+        engine.BATCHED_ECP = True
 
 
 #: (owner module, class, method, section) timed by --sections
 SECTIONS = (("scenarios.cosim.engine", "Engine", "step", "engine_step"),
             ("scenarios.cosim.coupling", "SumoSession", "step", "sumo_step_and_read"),
             ("scenarios.plant", "Plant", "step", "plant"),
-            ("ecp.online", "OnlineECP", "update", "ecp_updates"),
-            ("scenarios.cosim.trips", "TripLog", "add", "trip_records"),
+            ("ecp.online", "OnlineECP", "update", "ecp_updates"),  # --per-bus-ecp
+            ("ecp.fleet", "FleetECP", "update", "ecp_updates"),  # all buses in one call
+            ("scenarios.cosim.trips", "TripLog", "add_values", "trip_records"),
             ("scenarios.cosim.engine", "Engine", "_record", "trace"))
 
 
-def run_sections(built, deps, begin_s, end_s, seed, work) -> dict:
+def run_sections(built, deps, begin_s, end_s, seed, work, per_bus_ecp=False) -> dict:
     """One traced co-simulation with the engine's parts timed: ms per step by part."""
     import importlib
 
@@ -105,7 +112,8 @@ def run_sections(built, deps, begin_s, end_s, seed, work) -> dict:
     for module, cls, name, label in SECTIONS:
         timed(getattr(importlib.import_module(module), cls), name, label)
     try:
-        wall, steps, _, _, sumo_s = run_cosim(built, deps, begin_s, end_s, seed, work, 1.0)
+        wall, steps, _, _, sumo_s = run_cosim(built, deps, begin_s, end_s, seed, work, 1.0,
+                                              per_bus_ecp=per_bus_ecp)
     finally:
         for cls, name, f in saved:
             setattr(cls, name, f)
@@ -192,6 +200,9 @@ def main(argv=None) -> int:
                     help="no untimed run first: the first timed run loads the compiled kernels")
     ap.add_argument("--sections", action="store_true",
                     help="also a traced run with the engine's parts timed (ms per step)")
+    ap.add_argument("--per-bus-ecp", action="store_true",
+                    help="also run the co-simulation with each bus's ECP updated on its own, "
+                         "the path before the fleet's one compiled call (and its sections)")
     args = ap.parse_args(argv)
     problem = bad_arguments(args)
     if problem:
@@ -203,7 +214,7 @@ def main(argv=None) -> int:
     end = begin + args.minutes * 60.0
     deps = departures(("X1", "X2", "X3"), args.buses, begin + 10.0, headway)
     runs = []
-    sections = None
+    sections = sections_pb = None
     with tempfile.TemporaryDirectory() as tmp:
         if not args.no_warmup:  # start-up, untimed: the kernels' first calls load or compile them
             run_cosim(built, deps[:3], begin, begin + WARMUP_S, args.seed, Path(tmp) / "warmup", 1.0)
@@ -219,10 +230,20 @@ def main(argv=None) -> int:
             if args.numpy_plant:
                 cosim_np, *_, sumo_in_np = run_cosim(built, deps, begin, end, args.seed,
                                                      work / "cosim_np", 1.0, numpy_plant=True)
+            cosim_pb = sumo_in_pb = float("nan")
+            if args.per_bus_ecp:
+                cosim_pb, *_, sumo_in_pb = run_cosim(built, deps, begin, end, args.seed,
+                                                     work / "cosim_pb", 1.0, per_bus_ecp=True)
             if args.sections and r == 0:
                 sections = run_sections(built, deps, begin, end, args.seed, work / "cosim_sections")
+                if args.per_bus_ecp:
+                    sections_pb = run_sections(built, deps, begin, end, args.seed,
+                                               work / "cosim_sections_pb", per_bus_ecp=True)
             bare, _ = run_bare(built, deps, begin, end, args.seed, work, demand.file)
-            runs.append(dict(bare=bare, cosim_np=cosim_np, ratio_np=cosim_np / bare,
+            runs.append(dict(bare=bare, cosim_pb=cosim_pb, ratio_pb=cosim_pb / bare,
+                             in_run_pb=cosim_pb / sumo_in_pb,
+                             over_pb=(cosim_pb - sumo_in_pb) / steps * 1e3,
+                             cosim_np=cosim_np, ratio_np=cosim_np / bare,
                              in_run_np=cosim_np / sumo_in_np, cosim=cosim, cosim_nt=cosim_nt, in_run=cosim / sumo_in,
                              in_run_nt=cosim_nt / sumo_in_nt, ratio=cosim / bare,
                              ratio_nt=cosim_nt / bare, sumo_in=sumo_in,
@@ -253,7 +274,13 @@ def main(argv=None) -> int:
         "numpy_plant_cosim_s": round(med["cosim_np"], 3) if args.numpy_plant else None,
         "numpy_plant_ratio": round(med["ratio_np"], 3) if args.numpy_plant else None,
         "numpy_plant_ratio_in_run": round(med["in_run_np"], 3) if args.numpy_plant else None,
+        "per_bus_ecp_cosim_s": round(med["cosim_pb"], 3) if args.per_bus_ecp else None,
+        "per_bus_ecp_ratio": round(med["ratio_pb"], 3) if args.per_bus_ecp else None,
+        "per_bus_ecp_ratio_in_run": round(med["in_run_pb"], 3) if args.per_bus_ecp else None,
+        "per_bus_ecp_overhead_in_run_per_step_ms": (round(med["over_pb"], 3)
+                                                    if args.per_bus_ecp else None),
         "sections": sections,  # --sections: ms per step by part, from its own timed run
+        "sections_per_bus_ecp": sections_pb,  # --sections --per-bus-ecp: the same, per-bus ECP
         "target_ratio": target_ratio(args.buses),
         "meets_target": med["ratio"] <= target_ratio(args.buses),
     }

@@ -21,11 +21,14 @@ def test_a_bad_argument_is_one_line_naming_it_and_exit_2(argv, names, capsys):
 
 @pytest.mark.sumo
 def test_the_sections_split_a_real_step(capsys):
-    assert cosim_overhead.main(["--buses", "3", "--minutes", "4", "--skip-untraced", "--sections"]) == 0
+    assert cosim_overhead.main(["--buses", "3", "--minutes", "4", "--skip-untraced", "--sections",
+                                "--per-bus-ecp"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["warmup_simulated_s"] == cosim_overhead.WARMUP_S and out["buses_in_sumo_peak"] == 3
-    sec = out["sections"]
-    # every part was timed in the run: SUMO, its reading, the plant, the ECP, the records
-    for part in ("sumo_step", "sumo_read", "plant", "ecp_updates", "trip_records", "trace"):
-        assert sec[f"{part}_ms_per_step"] > 0.0, part
+    # every part was timed in the run: SUMO, its reading, the plant, the ECP, the records; with
+    # the fleet's one call and with each bus's own update
+    for sec in (out["sections"], out["sections_per_bus_ecp"]):
+        for part in ("sumo_step", "sumo_read", "plant", "ecp_updates", "trip_records", "trace"):
+            assert sec[f"{part}_ms_per_step"] > 0.0, part
     assert out["ratio"] > 1.0 and out["bare_sumo_s"] > 0.0
+    assert out["per_bus_ecp_ratio"] > 1.0 and out["per_bus_ecp_cosim_s"] > 0.0
