@@ -5,14 +5,17 @@ at different positions along it, each with its own OnlineECP, stepped together a
 co-simulation steps them. Prints JSON: median microseconds per ``OnlineECP.update`` (map
 matching included) and per ``predict_velocity`` + ``remaining_energy_j``, the median of the
 straightforward loop of eqs. (5)-(13) on the same states, per state of
-``remaining_energy_batch_j`` over all sampled states in one call, the ratios, and the largest
-relative difference between the four results.
+``remaining_energy_batch_j`` over all sampled states in one call, the ratios, the largest
+relative difference between the four results, and the same buses stepped by one
+:class:`ecp.fleet.FleetECP` (one compiled call per step for all of them): the median cost per
+bus of that call, its speedup over ``OnlineECP.update`` and whether it gave the same bits.
 
     python benchmarks/ecp_update.py [--buses 100] [--steps 200] [--loop-samples 100]
 """
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import platform
 import sys
@@ -44,7 +47,7 @@ def main(argv=None) -> int:
     route = paper_like_route()
     params = ecp.BusParams()
 
-    traces, buses = [], []
+    traces, buses, buses_at_start = [], [], []
     for b in range(args.buses):
         slow = [Slowdown(float(s), float(s) + 80.0, float(rng.uniform(2.0, 6.0)))
                 for s in rng.uniform(300.0, 8000.0, 2)]
@@ -59,6 +62,7 @@ def main(argv=None) -> int:
             o.update(*r)
         traces.append(rows[start:start + args.steps])
         buses.append(o)
+        buses_at_start.append(copy.deepcopy(o))  # the fleet run starts from the same states
 
     update_ns = []
     states = []
@@ -72,6 +76,7 @@ def main(argv=None) -> int:
             update_ns.append(time.perf_counter_ns() - t0)
             states.append((est.point_index, est.speed_mps, est.mass_kg, est.energy_remaining_j))
 
+    fleet_ns, fleet_updates, fleet_equal = fleet_timing(route, params, traces, buses_at_start)
     pick = rng.choice(len(states), size=min(args.loop_samples, len(states)), replace=False)
     api_ns, loop_ns, rel = [], [], []
     for s in pick:
@@ -113,6 +118,10 @@ def main(argv=None) -> int:
         "batch_per_state_us": round(float(np.median(batch_ns)) / 1e3, 2),
         "speedup_batch_vs_loop": round(loop / (float(np.median(batch_ns)) / 1e3), 1),
         "max_rel_diff_vs_loop": float(max(rel)),
+        "fleet_updates_timed": fleet_updates,
+        "fleet_update_per_bus_us": round(fleet_ns / 1e3, 2),
+        "speedup_fleet_vs_update": round(upd / (fleet_ns / 1e3), 2),
+        "fleet_equals_update_bit_for_bit": fleet_equal,
         "target_update_us": TARGET_UPDATE_US, "target_speedup": TARGET_SPEEDUP,
         "meets_update_target": upd <= TARGET_UPDATE_US,
         "meets_speedup_target": loop / upd >= TARGET_SPEEDUP,
@@ -123,6 +132,32 @@ def main(argv=None) -> int:
     }
     print(json.dumps(out, indent=2))
     return 0
+
+
+def fleet_timing(route, params, traces, buses):
+    """The same steps through one :class:`ecp.fleet.FleetECP` (all buses in one call per
+    step, each step's time the first bus's): the median cost per bus of a call [ns], the
+    updates timed, and whether every estimate equals its own update's bit for bit."""
+    from ecp.fleet import FleetECP
+
+    twins = [copy.deepcopy(o) for o in buses]
+    fleet = FleetECP(capacity=len(buses))
+    slots = np.array([fleet.attach(o) for o in buses])
+    per_bus_ns, n, equal = [], 0, True
+    for k in range(min(len(r) for r in traces)):
+        t = traces[0][k][0]
+        cols = [np.array([r[k][j] for r in traces]) for j in range(1, 10)]
+        t0 = time.perf_counter_ns()
+        fleet.update(slots, t, *cols)
+        per_bus_ns.append((time.perf_counter_ns() - t0) / len(slots))
+        n += len(slots)
+        if k % 20 == 0:  # the reference, untimed: each twin's own update on the same signals
+            for o, twin, r in zip(buses, twins, traces):
+                equal &= tuple(twin.update(t, *r[k][1:])) == tuple(o.last)
+        else:
+            for twin, r in zip(twins, traces):
+                twin.update(t, *r[k][1:])
+    return float(np.median(per_bus_ns)), n, bool(equal)
 
 
 if __name__ == "__main__":
