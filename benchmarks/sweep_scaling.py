@@ -1,6 +1,7 @@
 """Sweep throughput against the number of dask workers, through a scheduler address.
 
     python benchmarks/sweep_scaling.py [--runs 100] [--workers 1,2] [--until 06:10] [--modes static]
+                                       [--no-warmup]
 
 For each worker count W it starts a ``distributed.LocalCluster`` of W single-threaded worker
 processes and submits the same sweep (``--runs`` seeds of the default scenario cut at
@@ -9,7 +10,9 @@ tcp://HOST:PORT`` does on a real cluster; each worker count writes a fresh direc
 JSON: wall time, runs per minute per worker count, and the efficiency
 throughput_W / ((W / W_0) x throughput_W0) against the first count W_0 (1.0: perfect; null when
 only one count is measured). Cluster start-up is outside the timing (a
-real cluster is already up); result writing is inside. Other load on the machine lowers the
+real cluster is already up); result writing is inside. An untimed sweep of ``WARMUP_RUNS`` runs
+on the largest worker count goes first (``--no-warmup`` leaves it out), so that the order of
+the worker counts does not decide which pays the machine's warm-up. Other load on the machine lowers the
 numbers; ``cpus`` and the load averages are printed with them.
 """
 from __future__ import annotations
@@ -60,6 +63,22 @@ def sweep_file(folder: Path, runs: int, until: str, modes: list[str]) -> Path:
     return f
 
 
+#: runs of the untimed sweep before the timed ones: the first sweep on a machine ran at half its
+#: later rate for its first two minutes (24 Dec 2026: 1 then 2 workers gave an efficiency of
+#: 1.26, 2 then 1 gave 0.98), so no worker count is timed on a cold machine
+WARMUP_RUNS = 20
+
+
+def _timed_sweep(distributed, sweep, workers: int, out: Path):
+    """Run ``sweep`` on a fresh local cluster of ``workers``: (wall time [s], counts); the
+    cluster's start and stop are outside the timing."""
+    with distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                  dashboard_address=":0") as cluster:
+        t0 = time.perf_counter()
+        counts = run_sweep(sweep, out, scheduler=cluster.scheduler_address, progress=False)
+        return time.perf_counter() - t0, counts
+
+
 def main(argv=None) -> int:
     import distributed
 
@@ -68,6 +87,8 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=_workers, default=[1, 2], help="worker counts, e.g. 1,2,4 (default: 1,2)")
     ap.add_argument("--until", default="06:10", help="serve trips departing before HH:MM (default: 06:10)")
     ap.add_argument("--modes", default="static", help="static, dynamic or static,dynamic (default: static)")
+    ap.add_argument("--no-warmup", action="store_true",
+                    help="no untimed sweep first: the first worker count pays the machine's warm-up")
     args = ap.parse_args(argv)
     modes = args.modes.split(",")
     with tempfile.TemporaryDirectory(prefix="sweep-scaling-") as tmp:
@@ -78,13 +99,12 @@ def main(argv=None) -> int:
             return 2
         result = {"runs": len(sweep.runs), "until": args.until, "modes": modes, "cpus": os.cpu_count(),
                   "load_avg_1min_before": round(os.getloadavg()[0], 2), "by_workers": []}
+        if not args.no_warmup:
+            warm = load_sweep(sweep_file(Path(tmp), min(args.runs, WARMUP_RUNS), args.until, modes))
+            result["warmup_runs"] = len(warm.runs)
+            _timed_sweep(distributed, warm, max(args.workers), Path(tmp) / "warmup")
         for w in args.workers:
-            with distributed.LocalCluster(n_workers=w, threads_per_worker=1, processes=True,
-                                          dashboard_address=":0") as cluster:
-                t0 = time.perf_counter()
-                counts = run_sweep(sweep, Path(tmp) / f"w{w}", scheduler=cluster.scheduler_address,
-                                   progress=False)
-                wall = time.perf_counter() - t0
+            wall, counts = _timed_sweep(distributed, sweep, w, Path(tmp) / f"w{w}")
             if counts["finished"] != len(sweep.runs):
                 print(json.dumps({"error": f"{counts['failed']} runs failed", "workers": w, **counts}))
                 return 3
