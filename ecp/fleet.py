@@ -21,6 +21,8 @@ from .online import OnlineECP, _no_mass_error
 # the tables the kernel only reads may be read-only arrays (a LossMap's cells are)
 _TABLE = types.Array(types.float64, 2, "A", readonly=True)
 _BUFFER = types.float64[:]
+#: values per row of :meth:`FleetECP.estimates` (the fields of ECPEstimate)
+N_ESTIMATE = K.O_FLAGS + 1 - K.O_TIME
 
 
 class FleetECP:

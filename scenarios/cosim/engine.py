@@ -26,7 +26,7 @@ from ebus.glossary import J_PER_KWH
 from ecp import OnlineECP, Projection
 from ecp.adaptive import AdaptiveECP
 from ecp.errors import InputError
-from ecp.fleet import FleetECP
+from ecp.fleet import N_ESTIMATE, FleetECP
 from scenarios.plant import FleetDistributions, Plant, SumoState, draw_fleet
 from scenarios.plant.external import ExternalTruthPlant
 from sumo_nets.build import BuiltNetwork, build_network
@@ -302,20 +302,20 @@ class Engine:
         in_fleet = slots >= 0
         if in_fleet.any():  # every plain predictor in one call, as each one's own update
             self._fleet_ecp.update(slots[in_fleet], t, *(a[in_fleet] for a in signals))
-        out = np.zeros((len(idx), 11))
+        out = np.zeros((len(idx), N_ESTIMATE))
         out[in_fleet] = self._fleet_ecp.estimates(slots[in_fleet])
         # the buses on a trip, as plain floats once: numpy scalar indexing per bus and signal
         # cost more than the update itself
         cols = [a.tolist() for a in signals] + [traction_j[idx].tolist(), battery_j[idx].tolist()]
         dist_true = states.odometer_m.astype(float)
         trips = self._trip
-        for b, d, row, lon, lat, v, u, i, m, still, kneel, pedal, e_trac, e_bat in zip(
-                idx.tolist(), dist_true.tolist(), out.tolist(), *cols):
+        for b, d, fleet, row, lon, lat, v, u, i, m, still, kneel, pedal, e_trac, e_bat in zip(
+                idx.tolist(), dist_true.tolist(), in_fleet.tolist(), out.tolist(), *cols):
             log = trips[b]
             if log is None:  # an empty bus on a deadhead: no ECP; its energy is booked below
                 self._deadhead[b].distance_m = d
                 continue
-            if self._slot[b] >= 0:  # updated above: its outputs are ``row``
+            if fleet:  # updated above: its outputs are ``row``
                 log.add_values(t, d, row, e_trac, e_bat)
             else:
                 log.add(t, d, log.ecp.update(t, lon, lat, v, u, i, m, still, kneel, pedal), e_trac,
