@@ -70,6 +70,15 @@ class Slowdown:
     speed_mps: float
 
 
+def graded_route(route: Route, amplitude: float = 0.03, waves: float = 3.0) -> Route:
+    """``route`` with a sinusoidal grade, ``amplitude`` [-] over ``waves`` hills along it
+    (tests of the graded equations; geometry, limits and stops unchanged)."""
+    s = route.distance_m / route.distance_m[-1]
+    return Route(route.distance_m, route.speed_limit_mps, route.curvature_per_m, route.is_stop,
+                 grade=amplitude * np.sin(2.0 * waves * np.pi * s), x_m=route.x_m, y_m=route.y_m,
+                 lon_deg=route.lon_deg, lat_deg=route.lat_deg, projection=route.projection)
+
+
 def driven_profile(route: Route, params: BusParams, slowdowns=()) -> np.ndarray:
     """Speeds [m/s] at the route points of a driver who follows the prediction's own rules
     (limits, corners, stops) and brakes for the given slowdowns."""

@@ -10,7 +10,7 @@ import ecp
 from ecp import ECPFlag
 from ecp.errors import InputError
 from ecp.fleet import FleetECP
-from ecp.synthetic import Slowdown, drive_trace, paper_like_route
+from ecp.synthetic import Slowdown, drive_trace, paper_like_route, graded_route
 
 P = ecp.BusParams()
 SIGNALS = ["lon_deg", "lat_deg", "speed_mps", "voltage_v", "current_a", "mass_ecas_kg",
@@ -63,11 +63,7 @@ def _assert_same(a, b):
 @pytest.mark.parametrize("graded", [False, True])
 def test_compiled_and_fleet_updates_are_the_python_update_bit_for_bit(route, graded):
     if graded:
-        s = route.distance_m / route.distance_m[-1]
-        route = ecp.Route(route.distance_m, route.speed_limit_mps, route.curvature_per_m,
-                          route.is_stop, grade=0.03 * np.sin(6.0 * np.pi * s),
-                          x_m=route.x_m, y_m=route.y_m, lon_deg=route.lon_deg,
-                          lat_deg=route.lat_deg, projection=route.projection)
+        route = graded_route(route)
     times, buses = _rows(route, 6, seed=3)
     ref = [_python(ecp.OnlineECP(route, P)) for _ in buses]
     one = [ecp.OnlineECP(route, P) for _ in buses]

@@ -8,7 +8,7 @@ import pytest
 import ecp
 from ecp import ECPFlag
 from ecp.replay import replay_trace, trip_wape_percent
-from ecp.synthetic import Slowdown, drive_trace, paper_like_route
+from ecp.synthetic import Slowdown, drive_trace, paper_like_route, graded_route
 
 P = ecp.BusParams()
 
@@ -128,11 +128,7 @@ def test_partial_suffix_and_packed_kernels_equal_the_eager_ones_bit_for_bit(rout
     eager computation; and a suffix filled late from a far point, then extended backwards,
     equals one filled in one pass."""
     if graded:
-        s = route.distance_m / route.distance_m[-1]
-        route = ecp.Route(route.distance_m, route.speed_limit_mps, route.curvature_per_m,
-                          route.is_stop, grade=0.03 * np.sin(6.0 * np.pi * s),
-                          x_m=route.x_m, y_m=route.y_m, lon_deg=route.lon_deg,
-                          lat_deg=route.lat_deg, projection=route.projection)
+        route = graded_route(route)
     trace = drive_trace(route, P, slowdowns=[Slowdown(2000.0, 2300.0, 3.0)], dwell_s=30.0, seed=3)
     rng = np.random.default_rng(5)
     still = trace["standstill"].to_numpy(bool)
