@@ -47,24 +47,15 @@ class FleetECP:
         self._free = list(range(capacity - 1, -1, -1))  # pop() takes the lowest slot
         self._states = np.zeros((capacity, K.N_STATE))
         self._consts = np.zeros((capacity, K.N_CONST))
-        empty_2d, empty_1d = np.zeros((7, 0)), np.zeros(1)
         self._routes, self._frees, self._segs, self._cells = (List.empty_list(_TABLE)
                                                               for _ in range(4))
         self._sufs = List.empty_list(_BUFFER)
-        for _ in range(capacity):
-            for lst in (self._routes, self._frees, self._segs):
-                lst.append(empty_2d)
-            self._cells.append(np.zeros((1, 4)))
-            self._sufs.append(empty_1d)
+        self._append_empty(capacity)
 
     @staticmethod
     def supports(ecp: OnlineECP) -> bool:
         """Can ``ecp`` be stepped here (its lon/lat update is the compiled one)?"""
         return type(ecp) is OnlineECP and ecp._compiled_lonlat
-
-    @property
-    def n_attached(self) -> int:
-        return len(self._ecps) - len(self._free)
 
     def attach(self, ecp: OnlineECP) -> int:
         """Take a slot for ``ecp`` (its state moves into the fleet's matrix); returns it."""
@@ -135,10 +126,15 @@ class FleetECP:
         for k, e in enumerate(self._ecps):
             if e is not None:
                 e._bind_state(self._states[k])
-        for _ in range(old):
-            for lst in (self._routes, self._frees, self._segs):
-                lst.append(np.zeros((7, 0)))
-            self._cells.append(np.zeros((1, 4)))
-            self._sufs.append(np.zeros(1))
+        self._append_empty(old)
         self._ecps += [None] * old
         self._free = list(range(2 * old - 1, old - 1, -1))
+
+    def _append_empty(self, n: int) -> None:
+        """``n`` more free slots in the typed lists (placeholders until attached)."""
+        empty_2d, cells, empty_1d = np.zeros((7, 0)), np.zeros((1, 4)), np.zeros(1)
+        for _ in range(n):
+            for lst in (self._routes, self._frees, self._segs):
+                lst.append(empty_2d)
+            self._cells.append(cells)
+            self._sufs.append(empty_1d)

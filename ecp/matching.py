@@ -78,6 +78,16 @@ def match_nearest(route: Route, x_m: float, y_m: float) -> Match:
 TRACKER_STATE = 7
 
 
+def _state_field(k: int, cast):
+    """A tracker attribute kept ``k`` floats into its state, read as ``cast``."""
+    def get(self):
+        return cast(self._s[self._o + k])
+
+    def set_(self, value):
+        self._s[self._o + k] = value
+    return property(get, set_)
+
+
 class RouteTracker:
     """On-line map matching that follows the bus along its route.
 
@@ -141,21 +151,9 @@ class RouteTracker:
         s, o = self._s, self._o
         s[o], s[o + 1], s[o + 2] = m
 
-    @property
-    def off_route(self) -> bool:
-        return bool(self._s[self._o + 3])
-
-    @off_route.setter
-    def off_route(self, value: bool) -> None:
-        self._s[self._o + 3] = value
-
-    @property
-    def jumped(self) -> bool:
-        return bool(self._s[self._o + 4])
-
-    @jumped.setter
-    def jumped(self, value: bool) -> None:
-        self._s[self._o + 4] = value
+    off_route = _state_field(3, bool)
+    jumped = _state_field(4, bool)
+    _pending_count = _state_field(6, int)
 
     @property
     def _pending(self) -> float | None:
@@ -165,14 +163,6 @@ class RouteTracker:
     @_pending.setter
     def _pending(self, value: float | None) -> None:
         self._s[self._o + 5] = math.nan if value is None else value
-
-    @property
-    def _pending_count(self) -> int:
-        return int(self._s[self._o + 6])
-
-    @_pending_count.setter
-    def _pending_count(self, value: int) -> None:
-        self._s[self._o + 6] = value
 
     def match(self, x_m: float, y_m: float, speed_mps: float = 0.0, dt_s: float = 1.0) -> Match:
         """Match one fix; returns the match (the held last match when off the route)."""

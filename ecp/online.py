@@ -60,6 +60,16 @@ _ARRIVED_STANDING_M = K.ARRIVED_STANDING_M
 _WINDOW = 24
 
 
+def _row_field(index: int, cast):
+    """A predictor attribute kept at ``index`` of its state row, read as ``cast``."""
+    def get(self):
+        return cast(self._st[index])
+
+    def set_(self, value):
+        self._st[index] = value
+    return property(get, set_)
+
+
 class OnlineECP:
     """On-line energy consumption prediction for one bus on one trip.
 
@@ -474,13 +484,12 @@ class OnlineECP:
         return c
 
     # the state's fields as the reference path reads them (None as nan)
-    @property
-    def _energy_j(self) -> float:
-        return float(self._st[K.S_ENERGY])
-
-    @_energy_j.setter
-    def _energy_j(self, value: float) -> None:
-        self._st[K.S_ENERGY] = value
+    _energy_j = _row_field(K.S_ENERGY, float)
+    _last_power = _row_field(K.S_LAST_POWER, float)
+    _speed = _row_field(K.S_SPEED, float)
+    _index = _row_field(K.S_INDEX, int)
+    _distance = _row_field(K.S_DISTANCE, float)
+    _mass_registered = _row_field(K.S_MASS_REG, bool)
 
     @property
     def _last_time(self) -> Optional[float]:
@@ -492,38 +501,6 @@ class OnlineECP:
         self._st[K.S_LAST_TIME] = 0.0 if value is None else value
 
     @property
-    def _last_power(self) -> float:
-        return float(self._st[K.S_LAST_POWER])
-
-    @_last_power.setter
-    def _last_power(self, value: float) -> None:
-        self._st[K.S_LAST_POWER] = value
-
-    @property
-    def _speed(self) -> float:
-        return float(self._st[K.S_SPEED])
-
-    @_speed.setter
-    def _speed(self, value: float) -> None:
-        self._st[K.S_SPEED] = value
-
-    @property
-    def _index(self) -> int:
-        return int(self._st[K.S_INDEX])
-
-    @_index.setter
-    def _index(self, value: int) -> None:
-        self._st[K.S_INDEX] = value
-
-    @property
-    def _distance(self) -> float:
-        return float(self._st[K.S_DISTANCE])
-
-    @_distance.setter
-    def _distance(self, value: float) -> None:
-        self._st[K.S_DISTANCE] = value
-
-    @property
     def _mass(self) -> Optional[float]:
         v = float(self._st[K.S_MASS])
         return None if math.isnan(v) else v
@@ -531,14 +508,6 @@ class OnlineECP:
     @_mass.setter
     def _mass(self, value: Optional[float]) -> None:
         self._st[K.S_MASS] = math.nan if value is None else value
-
-    @property
-    def _mass_registered(self) -> bool:
-        return bool(self._st[K.S_MASS_REG])
-
-    @_mass_registered.setter
-    def _mass_registered(self, value: bool) -> None:
-        self._st[K.S_MASS_REG] = value
 
     @property
     def last(self) -> Optional[ECPEstimate]:
