@@ -111,10 +111,16 @@ def planning_instance(instance: Instance, config: StaticPlanConfig,
 
 
 def plan_config_with_history(config: StaticPlanConfig, history: PlanningHistory | None) -> StaticPlanConfig:
-    """With ``energy_source = "history"`` the parked draw comes from the history (unless set)."""
-    if config.energy_source == "history" and history is not None and config.parked_power_w == 0.0:
-        return replace(config, parked_power_w=history.parked_power_w)
-    return config
+    """The planning model of a day planned on ``history`` (``energy_source = "history"``).
+
+    The history's percentile is the margin, so ``safety_margin`` (a factor on the ECP's empty-road
+    energy) becomes 1: the plan, and the static executor's checks, take the P95 energy as it is.
+    Before 24 Dec 2026 the factor was applied on top (P95 x 1.15 on the built-in scenarios), against
+    what the key's documentation said. The parked draw comes from the history (unless set)."""
+    if config.energy_source != "history" or history is None:
+        return config
+    parked_w = history.parked_power_w if config.parked_power_w == 0.0 else config.parked_power_w
+    return replace(config, safety_margin=1.0, parked_power_w=parked_w)
 
 
 def trips_from_day(per_trip: pd.DataFrame) -> pd.DataFrame:

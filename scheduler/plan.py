@@ -24,7 +24,8 @@ SAFETY_MARGIN_RANGE = (1.0, 3.0)
 class StaticPlanConfig:
     """Knobs of the static planner (each field is a key of a scenario's ``[planning]`` table).
 
-    safety_margin multiplies the ECP empty-road energy of every trip; milp_max_trips is the largest
+    safety_margin multiplies the ECP empty-road energy of every trip (a history plan takes its
+    percentile as the margin: :func:`scheduler.history.plan_config_with_history`); milp_max_trips is the largest
     instance handed to the MILP (the large-neighbourhood search takes larger ones); max_gap_s drops connections with
     longer idle gaps from the MILP to keep it sparse (None keeps all); arrival_buffer_soc is the SOC
     above soc_min every trip must end with (covers execution lags of a few time steps); method is

@@ -6,10 +6,10 @@ import pandas as pd
 import pytest
 
 from ecp.errors import InputError
-from scheduler.history import (PlanningHistory, band_table, parked_power_from_soc, planning_instance,
-                               trips_from_day)
+from scheduler.history import (PlanningHistory, band_table, parked_power_from_soc, plan_config_with_history,
+                               planning_instance, trips_from_day)
 from scheduler.ledger import LedgerRules
-from scheduler.plan import StaticPlanConfig
+from scheduler.plan import StaticPlanConfig, planning_energy
 from scheduler.replay import ReplayConfig, replay
 from scheduler.static_dispatch import StaticDispatcher
 from scheduler.static_plan import plan_static
@@ -63,3 +63,25 @@ def test_a_plan_from_replayed_history_serves_the_day_the_ecp_plan_does_not():
     assert planning_instance(inst, cfg, None) is inst  # energy_source "ecp" keeps the scenario's values
     with pytest.raises(InputError, match="no planning history"):
         planning_instance(inst, hcfg, None)
+
+
+def test_a_history_plan_takes_the_percentile_as_its_margin():
+    """The P95 energy is the plan's margin: the ECP's safety factor is not applied on top."""
+    inst = synthetic_instance(n_lines=1, start_s=5 * 3600, end_s=9 * 3600, headway_s=1200, kwh_per_km=2.0,
+                              n_buses=10, n_spares=0, seed=0)
+    trips = pd.DataFrame({"line_id": [t.line_id for t in inst.timetable.trips],
+                          "planned_departure_s": inst.timetable.column("departure_s").astype(float),
+                          "running_time_s": 1.2 * (inst.timetable.column("arrival_s") - inst.timetable.column("departure_s")),
+                          "battery_energy_j": 1.3 * inst.timetable.column("planned_energy_j")})
+    h = PlanningHistory(trips, 2000.0, (101,))
+    hcfg = StaticPlanConfig(safety_margin=1.15, energy_source="history")
+    cfg = plan_config_with_history(hcfg, h)
+    assert cfg.safety_margin == 1.0 and cfg.parked_power_w == 2000.0
+    hinst = planning_instance(inst, cfg, h)
+    plan = plan_static(hinst, cfg, "heuristic")
+    assert plan.safety_margin == 1.0
+    np.testing.assert_allclose(planning_energy(hinst, plan.safety_margin), hinst.timetable.column("planned_energy_j"))
+    # a parked draw set in the scenario stays; the ECP's plan keeps its factor
+    assert plan_config_with_history(dataclasses.replace(hcfg, parked_power_w=500.0), h).parked_power_w == 500.0
+    ecp = dataclasses.replace(hcfg, energy_source="ecp")
+    assert plan_config_with_history(ecp, h) is ecp and plan_config_with_history(hcfg, None) is hcfg
