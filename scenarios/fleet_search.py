@@ -402,10 +402,11 @@ _NAMED_STYLES = (("tab:purple", "D", 0.1), ("tab:brown", "v", -0.1), ("tab:pink"
                  ("tab:olive", "X", -0.3))
 
 
-def plot_fleets(fleets: pd.DataFrame, path: Path) -> None:
+def plot_fleets(fleets: pd.DataFrame, path: Path) -> list[str]:
     """``fleets.png``: per traffic level, each seed's smallest reliable fleet per policy; a
-    hollow marker above the search's top fleet where it was not reached (an unfinished or
-    failed search has no marker)."""
+    hollow marker above the level's top fleet where it was not reached (an unfinished or
+    failed search has no marker), labelled with the policy's own top fleet (joined searches may
+    stop at different fleets). Returns the legend labels."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -427,7 +428,7 @@ def plot_fleets(fleets: pd.DataFrame, path: Path) -> None:
             if miss.any():
                 ax.scatter(g.loc[miss, "seed"] + dx, np.full(int(miss.sum()), top + 1), facecolors="none",
                            edgecolors=color, marker=marker, zorder=3,
-                           label=f"{policy}: not reliable up to {top} buses")
+                           label=f"{policy}: not reliable up to {int(g.loc[miss, 'top_fleet'].max())} buses")
         seeds = sorted(f["seed"].unique())
         ax.set_xticks(seeds)
         ax.yaxis.set_major_locator(matplotlib.ticker.MultipleLocator(1))
@@ -443,7 +444,9 @@ def plot_fleets(fleets: pd.DataFrame, path: Path) -> None:
     fig.tight_layout()
     # "tight": the legend below the axes grows with the policies' names and is not clipped
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png", bbox_inches="tight"))
+    labels = [t.get_text() for ax in axs.flat for t in ax.get_legend().get_texts()]
     plt.close(fig)
+    return labels
 
 
 def write_tables(fleets: pd.DataFrame, root: Path, blocking: pd.DataFrame | None = None) -> pd.DataFrame:
