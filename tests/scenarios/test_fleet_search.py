@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from scenarios.fleet_search import chains_of, fleet_comparison, fleets_table, main, next_fleet
+from scenarios.fleet_search import chains_of, fleet_comparison, fleets_table, main, next_fleet, plot_fleets
 from scenarios.sweep import load_sweep, read_results
 
 DAY = """
@@ -297,3 +297,28 @@ def test_a_search_that_does_not_end_names_the_trips_in_its_way(searched, capsys)
     _, trips, _ = read_results(out / "day")
     lost = trips[trips["run_id"].str.startswith("traffic-light_buses-3_")]
     assert sorted(blocking["trip_id"]) == sorted(lost.loc[lost["status"].isin(["cancelled", "stranded"]), "trip_id"])
+
+
+def test_the_plot_names_each_policys_own_top_fleet(tmp_path):
+    """Joined searches stop at different fleets: a walk not reached says up to where it ran."""
+    rows = [("static", 1, "found", 21.0, 24), ("static", 2, "not reached", float("nan"), 24),
+            ("dynamic", 1, "found", 16.0, 20), ("dynamic", 2, "not reached", float("nan"), 20)]
+    fleets = pd.DataFrame(rows, columns=["policy", "seed", "search", "smallest_fleet", "top_fleet"]).assign(
+        traffic="congested")
+    labels = plot_fleets(fleets, tmp_path / "fleets.png")
+    assert "dynamic: not reliable up to 20 buses" in labels and "static: not reliable up to 24 buses" in labels
+    assert (tmp_path / "fleets.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("stem, buses", [("fair_fleet_congested_history", 20),
+                                         ("fair_fleet_congested_history_static", 20),
+                                         ("fair_fleet_two_plugs_history_fixed", 12)])
+def test_a_fixed_fleet_file_reuses_the_walks_runs(stem, buses):
+    """The ``_atN`` files compare the policies at one fleet by running into the search's sweep
+    directory: their run ids must be the ones the walk gives that fleet (docs/fair.md round 15)."""
+    sweeps = Path(__file__).resolve().parents[2] / "scenarios" / "sweeps"
+    at = next(sweeps.glob(f"{stem}_at{buses + 1}.toml"))
+    walk = {(dict(c.base.point)["traffic"], c.base.seed): c.spec(buses).run_id
+            for c in chains_of(load_sweep(sweeps / f"{stem}.toml"), buses, 0)}
+    fixed = {(dict(r.point)["traffic"], r.seed): r.run_id for r in load_sweep(at).runs}
+    assert len(fixed) == 10 and fixed == {k: walk[k] for k in fixed}
