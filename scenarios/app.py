@@ -166,7 +166,9 @@ def run_scenario(scenario, out: Path, modes=RUN_MODES, until: str | None = None)
     prep = prepare(scenario, until)
     plan = prep.plan
     record = {"scenario": scenario.to_dict(), "seed": prep.wiring.day.seed, "until": until,
-              "plan": {"method": plan.method, "fleet_size": plan.fleet_size, "status": plan.status},
+              "plan": {"method": plan.method, "fleet_size": plan.fleet_size, "status": plan.status,
+                       # the factor the plan applied: 1 on a history plan, whatever [planning] says
+                       "safety_margin": plan.safety_margin},
               "planning_history": prep.history}
     with staged_output(out) as stage:
         results = [run_mode(mode, prep, stage / "work" / mode) for mode in modes]

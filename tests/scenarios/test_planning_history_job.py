@@ -94,6 +94,8 @@ def test_the_main_job_runs_on_a_history_from_a_scenario_file(tmp_path):
     rec = json.loads((out / "scenario.json").read_text())
     assert rec["planning_history"]["seeds"] == [HISTORY_SEED_BASE]
     assert rec["planning_history"]["simulated_now_s"] == 0.0  # built by the first test
+    # the history's percentile is the plan's margin: the file's factor is recorded, not applied
+    assert rec["plan"]["safety_margin"] == 1.0 and rec["scenario"]["planning"]["safety_margin"] > 1.0
 
 
 def test_the_history_is_the_default_plan_source():
