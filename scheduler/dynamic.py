@@ -58,6 +58,11 @@ class DynamicConfig:
     #: ``spread_z`` standard deviations of its completed trips' ratios (module docstring, step 1)
     margin_rule: str = "fixed"
     spread_z: float = 1.2816  #: one-sided 90 % of a normal distribution
+    #: the learned actual/planned energy ratio a trip is planned on is at least this. 0 (default):
+    #: the ratio alone. 1: no trip is planned on less than its planned energy, which on a history
+    #: plan is the history's percentile (a ratio learned against a P95 sits below 1 on most days,
+    #: so without a floor the estimate falls to about the mean times the margin)
+    min_energy_ratio: float = 0.0
     #: coefficient of variation of a trip's energy for the re-plan's stranding risk (used with
     #: ``weights.strand > 0``): sigma = energy_cv x the estimate, or the line's learned spread
     #: when that is wider
@@ -175,10 +180,11 @@ class DynamicDispatcher(BaseDispatcher):
 
     def energy_estimate(self, k: int, ratio_e: dict[str, float]) -> float:
         """The battery energy trip ``k`` is planned on [J]: the planned energy times the line's
-        ratio (the largest line's before the line has one) and the margin of ``margin_rule``."""
+        ratio (the largest line's before the line has one, at least ``min_energy_ratio``) and the
+        margin of ``margin_rule``."""
         glob = max(ratio_e.values()) if ratio_e else 1.0
         line = self.line[k]
-        ratio = ratio_e.get(line, glob)
+        ratio = max(ratio_e.get(line, glob), self.cfg.min_energy_ratio)
         if self.cfg.margin_rule == "spread" and self.n_done.get(line, 0) >= 2:
             return float(self.planned_e[k] * (ratio + self.cfg.spread_z * np.sqrt(self.var_e[line])))
         return float(self.planned_e[k] * ratio * self.cfg.energy_margin)

@@ -60,3 +60,26 @@ def test_the_margin_rule_is_a_scenario_key_left_out_of_run_ids_at_its_default():
         sc.replace(**{"dynamic.margin_rule": "wide"})
     with pytest.raises(InputError, match="spread_z"):
         sc.replace(**{"dynamic.spread_z": -1.0})
+
+
+def test_the_ratio_floor_keeps_a_trip_at_its_planned_energy_when_trips_come_in_lower():
+    """Trips that used 80-90 % of their planned energy (a history plan's P95) teach a ratio below
+    1; ``min_energy_ratio`` = 1 plans the next one on no less than its planned energy."""
+    low = [0.8, 0.9, 0.85]
+    ewm = pd.Series(low).ewm(alpha=0.3, adjust=False).mean().iloc[-1]
+    assert estimate_kwh(learned(DynamicConfig(ema_alpha=0.3), low)) == pytest.approx(20.0 * ewm * 1.05, rel=1e-12)
+    floored = DynamicConfig(ema_alpha=0.3, min_energy_ratio=1.0)
+    assert estimate_kwh(learned(floored, low)) == pytest.approx(20.0 * 1.05, rel=1e-12)
+    # a floor below the learned ratio changes nothing; above-plan trips are not capped
+    assert estimate_kwh(learned(floored, RATIOS)) == estimate_kwh(learned(DynamicConfig(ema_alpha=0.3), RATIOS))
+    spread = DynamicConfig(ema_alpha=0.3, margin_rule="spread", spread_z=1.0, min_energy_ratio=1.0)
+    var = pd.Series(low).ewm(alpha=0.3, adjust=False).var(bias=True).iloc[-1]
+    assert estimate_kwh(learned(spread, low)) == pytest.approx(20.0 * (1.0 + math.sqrt(var)), rel=1e-12)
+
+
+def test_the_ratio_floor_is_a_scenario_key_left_out_of_run_ids_at_its_default():
+    sc = default_scenario()
+    assert "min_energy_ratio" not in sc.to_dict()["dynamic"]
+    assert sc.replace(**{"dynamic.min_energy_ratio": 1.0}).to_dict()["dynamic"]["min_energy_ratio"] == 1.0
+    with pytest.raises(InputError, match="min_energy_ratio"):
+        sc.replace(**{"dynamic.min_energy_ratio": -0.5})
