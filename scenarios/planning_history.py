@@ -84,7 +84,7 @@ def simulate_history(scenario, seeds, out: Path, until: str | None, run_day: Day
         results = [run_day(*day) for day in days]
     rule = scenario.parked
     keep_warm_s = rule.keep_warm_s if rule.rule == "operator" else None
-    trips = [trips_from_day(per_trip) for per_trip, _, _ in results]
+    trips = [trips_from_day(per_trip, capacity_j) for per_trip, _, capacity_j in results]
     parked = [parked_power_from_soc(soc, capacity_j, keep_warm_s) for _, soc, capacity_j in results]
     return PlanningHistory(pd.concat(trips, ignore_index=True), float(sum(parked) / len(parked)),
                            tuple(int(s) for s in seeds))

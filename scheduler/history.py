@@ -123,19 +123,31 @@ def plan_config_with_history(config: StaticPlanConfig, history: PlanningHistory 
     return replace(config, safety_margin=1.0, parked_power_w=parked_w)
 
 
-def trips_from_day(per_trip: pd.DataFrame) -> pd.DataFrame:
+def trips_from_day(per_trip: pd.DataFrame, capacity_j: float | None = None) -> pd.DataFrame:
     """History rows of a simulated day's trip table: served trips (that drove the whole route,
     where the table says), running time = actual arrival - actual departure, battery energy =
-    ``energy_battery_true_kwh`` (SUMO) or ``actual_energy_kwh`` (replay)."""
+    what the trip took from the pack's state of charge, ``(soc_at_departure - soc_at_arrival) x
+    capacity_j``, when ``capacity_j`` is given and the table has both SOCs, else
+    ``energy_battery_true_kwh`` (SUMO) or ``actual_energy_kwh`` (replay).
+
+    The plan budgets SOC x capacity, and in SUMO the plant's SOC falls 1.04-1.05 times the
+    energy at the pack's terminals (the pack's internal loss and a terminal voltage below the
+    nominal one that turns charge into energy; measured in docs/fair.md round 16), so a history
+    of terminal energies plans every trip 4-5 % short; a replayed day's SOC falls by exactly its
+    energy, so both give the same there."""
     ok = per_trip["status"] == "served"
     if "drove_whole_route" in per_trip:
         ok &= per_trip["drove_whole_route"].fillna(False).astype(bool)
     d = per_trip[ok]
-    col = "energy_battery_true_kwh" if "energy_battery_true_kwh" in d else "actual_energy_kwh"
+    if capacity_j is not None and {"soc_at_departure", "soc_at_arrival"} <= set(d.columns):
+        energy_j = (d["soc_at_departure"] - d["soc_at_arrival"]).to_numpy(float) * capacity_j
+    else:
+        col = "energy_battery_true_kwh" if "energy_battery_true_kwh" in d else "actual_energy_kwh"
+        energy_j = d[col].to_numpy(float) * J_PER_KWH
     return pd.DataFrame({"line_id": d["line_id"].to_numpy(),
                          "planned_departure_s": d["planned_departure_s"].to_numpy(float),
                          "running_time_s": (d["actual_arrival_s"] - d["actual_departure_s"]).to_numpy(float),
-                         "battery_energy_j": d[col].to_numpy(float) * J_PER_KWH})
+                         "battery_energy_j": energy_j})
 
 
 def parked_power_from_soc(soc_series: pd.DataFrame, capacity_j: float,

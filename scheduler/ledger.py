@@ -294,7 +294,10 @@ class FleetLedger:
         self.rec[k].update(actual_arrival_s=now, actual_energy_kwh=energy_j / J_PER_KWH,
                            soc_at_arrival=x.soc,
                            predicted_energy_at_start_kwh=predicted_at_start_j / J_PER_KWH)
-        x.last = (self.instance.timetable.trips[k].trip_id, energy_j, now)
+        # the dispatchers learn what the trip took from the SOC they budget (SOC x capacity), not
+        # the terminal energy: in SUMO the plant's SOC falls 4-5 % more (scheduler.history.trips_from_day)
+        drawn_j = (self.rec[k]["soc_at_departure"] - x.soc) * self.instance.fleet.battery.capacity_j
+        x.last = (self.instance.timetable.trips[k].trip_id, float(drawn_j), now)
         x.trips_served += int(served)
         x.arrived_s = now
         x.state, x.location = BusState.IDLE, x.dest

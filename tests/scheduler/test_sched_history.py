@@ -5,6 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from ebus.glossary import J_PER_KWH
 from ecp.errors import InputError
 from scheduler.history import (PlanningHistory, band_table, parked_power_from_soc, plan_config_with_history,
                                planning_instance, trips_from_day)
@@ -85,3 +86,15 @@ def test_a_history_plan_takes_the_percentile_as_its_margin():
     assert plan_config_with_history(dataclasses.replace(hcfg, parked_power_w=500.0), h).parked_power_w == 500.0
     ecp = dataclasses.replace(hcfg, energy_source="ecp")
     assert plan_config_with_history(ecp, h) is ecp and plan_config_with_history(hcfg, None) is hcfg
+
+
+def test_a_history_trip_takes_its_soc_drop_when_the_capacity_is_known():
+    day = pd.DataFrame({"line_id": ["L", "L"], "status": ["served", "served"], "drove_whole_route": [True, False],
+                        "planned_departure_s": [0.0, 600.0], "actual_departure_s": [10.0, 610.0],
+                        "actual_arrival_s": [910.0, 1500.0], "energy_battery_true_kwh": [20.0, 20.0],
+                        "soc_at_departure": [0.9, 0.7], "soc_at_arrival": [0.69, 0.5]})
+    capacity_j = 100 * J_PER_KWH
+    soc = trips_from_day(day, capacity_j)
+    assert len(soc) == 1 and soc["battery_energy_j"].iloc[0] == pytest.approx(21.0 * J_PER_KWH)
+    assert soc["running_time_s"].iloc[0] == 900.0
+    assert trips_from_day(day)["battery_energy_j"].iloc[0] == pytest.approx(20.0 * J_PER_KWH)  # no capacity: terminals

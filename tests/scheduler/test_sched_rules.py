@@ -134,3 +134,20 @@ def test_after_service_every_bus_pulls_in_once_and_charges_only_at_the_depot(mod
     end = day.soc_series[day.soc_series.time_s == day.soc_series.time_s.max()]
     assert set(end[end.bus_id.isin(used)].state) <= {"idle"}
     assert len(moves) >= 4 and (moves.reason == "pull-in").all()
+
+
+def test_a_dispatcher_learns_what_a_trip_took_from_the_soc_not_the_terminal_energy():
+    """In SUMO the pack's SOC falls 4-5 % more than the energy at its terminals; the dispatchers
+    budget SOC x capacity, so the ledger reports the SOC drop as the last trip's energy."""
+    inst = two_terminal_instance([("t1", 0, 1000, "A", "B", 20)], n_buses=1, depot_time_s=0.0)
+    ledger = FleetLedger(inst, initial_soc=0.9)
+    (a,) = ledger.buses
+    a.location = "A"
+    assert ledger.apply(StartTrip(a.bus_id, "t1"), 0.0) is None
+    capacity_j = inst.fleet.battery.capacity_j
+    ledger.set_soc(a, 0.9 - 1.05 * 20 * J_PER_KWH / capacity_j)  # the pack lost 5 % more than its terminals gave
+    ledger.trip_done(a, 1000.0, 20 * J_PER_KWH)
+    (o,) = ledger.observe(1000.0, None)
+    assert o.last_trip_energy_j == pytest.approx(1.05 * 20 * J_PER_KWH, rel=1e-9)
+    served = ledger.tables("test", 0, "none").per_trip
+    assert served.loc[0, "actual_energy_kwh"] == pytest.approx(20.0)  # the trip table keeps the terminal energy
