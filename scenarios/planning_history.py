@@ -109,13 +109,15 @@ def code_digest(root: Path = _ROOT, packages=SIMULATING_PACKAGES) -> str:
 
 def history_key(scenario: Scenario, until: str | None, code: str | None = None) -> str:
     """What the history depends on: the scenario its days run (:func:`history_scenario`) without
-    its seed, energy source and ``history_buses`` (already in ``fleet.buses``), ``until`` and the
-    simulating code (``code``: :func:`code_digest` by default). With ``history_buses`` set,
-    scenarios that differ only in ``fleet.buses`` share one history."""
+    its seed, energy source, ``history_buses`` (already in ``fleet.buses``) and ``[dynamic]`` (the
+    days run the static plan: no dispatcher setting reaches them), ``until`` and the simulating
+    code (``code``: :func:`code_digest` by default). With ``history_buses`` set, scenarios that
+    differ only in ``fleet.buses`` share one history, and ablations of the dispatcher share one."""
     data = history_scenario(scenario).to_dict()
     data["meta"].pop("seed", None)
     data["planning"].pop("energy_source", None)
     data["planning"].pop("history_buses", None)
+    data.pop("dynamic", None)
     text = json.dumps({"scenario": data, "until": until, "code": code if code is not None else code_digest()},
                       sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]

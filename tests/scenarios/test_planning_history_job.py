@@ -43,6 +43,16 @@ def test_history_is_simulated_once_then_read_from_the_cache():
     assert history_key(scenario(), UNTIL) != history_key(scenario(**{"fleet.battery_kwh": 200.0}), UNTIL)
 
 
+def test_the_dispatchers_ablations_share_one_history():
+    """The history's days run the static plan, so a [dynamic] setting must not make a new one
+    (each would cost minutes of SUMO days); what the static days do read still does."""
+    base = history_key(scenario(), UNTIL)
+    assert base == history_key(scenario(**{"dynamic.energy_margin": 1.0, "dynamic.use_predictions": False,
+                                           "dynamic.min_energy_ratio": 1.0}), UNTIL)
+    assert base != history_key(scenario(**{"scenario.ambient_temperature_c": -5.0}), UNTIL)
+    assert base != history_key(scenario(traffic="heavy"), UNTIL)
+
+
 def test_a_set_history_fleet_makes_one_history_for_every_evaluated_fleet():
     from scenarios.planning_history import history_scenario
 
