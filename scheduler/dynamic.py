@@ -10,7 +10,8 @@ Every ``replan_interval_s`` (and at once after any bus changes state, or a vetoe
    the line's trips scatter, the fixed one until the line has two); durations are scaled the same
    way from predicted arrivals;
 2. predicts each bus's availability: idle/charging -> now, where it stands, soc*C; on a trip ->
-   ECP predicted arrival at the destination with soc*C - (E_trip - energy used so far); deadheading
+   ECP predicted arrival at the destination with soc*C - (E_trip - energy used so far), the ECP's
+   terminal energies scaled to SOC units by :attr:`DynamicDispatcher.soc_per_terminal`; deadheading
    -> its ETA at the deadhead destination;
 3. assigns buses to the trips departing within ``horizon_s`` with :func:`scheduler.replan.replan`
    (staged linear_sum_assignment; lateness, deadhead, spare use and block swaps cost; reserve or
@@ -101,6 +102,9 @@ class DynamicDispatcher(BaseDispatcher):
         self.var_e: dict[str, float] = {}  # exponentially weighted variance of ema_e's ratios
         self.n_done: dict[str, int] = {}
         self.seen_last: set[str] = set()
+        # what the SOC fell by, and the terminal energy, over the completed trips (soc_per_terminal)
+        self.soc_drop_sum_j = 0.0
+        self.terminal_sum_j = 0.0
         self.trip_start: dict[str, float] = {}
         self.dh_eta: dict[str, tuple[float, float, str]] = {}
         self.dh_eta_from: dict[str, str] = {}
@@ -124,6 +128,9 @@ class DynamicDispatcher(BaseDispatcher):
                 k = self.instance.timetable.index[o.last_trip_id]
                 line = self.line[k]
                 self._learn_energy_ratio(line, o.last_trip_energy_j / max(self.planned_e[k], 1.0))
+                if o.last_trip_terminal_energy_j is not None and o.last_trip_terminal_energy_j > 0.0:
+                    self.soc_drop_sum_j += o.last_trip_energy_j
+                    self.terminal_sum_j += o.last_trip_terminal_energy_j
                 if o.last_trip_arrival_s is not None and o.last_trip_id in self.trip_start:
                     rd = (o.last_trip_arrival_s - self.trip_start[o.last_trip_id]) / self.planned_dur[k]
                     self.ema_d[line] = rd if line not in self.ema_d else (1 - a) * self.ema_d[line] + a * rd
@@ -161,14 +168,23 @@ class DynamicDispatcher(BaseDispatcher):
             out.append(r)
         return out[0], out[1]
 
+    @property
+    def soc_per_terminal(self) -> float:
+        """SOC drop x capacity per joule at the pack's terminals over the completed trips (1 before
+        the first): the on-line ECP predicts terminal energy (U x I) while the dispatcher budgets
+        SOC x capacity, and in SUMO the SOC falls 4-5 % more (:mod:`scheduler.history`)."""
+        return self.soc_drop_sum_j / self.terminal_sum_j if self.terminal_sum_j > 0.0 else 1.0
+
     def predicted_energy(self, o: BusObservation) -> float | None:
-        """The on-trip prediction planned on: the P90 with ``plan_on = "p90"`` when there is one;
-        None without predictions."""
+        """The on-trip prediction planned on, in SOC units (the ECP's value times
+        :attr:`soc_per_terminal`): the P90 with ``plan_on = "p90"`` when there is one; None
+        without predictions."""
         if not self.cfg.use_predictions:
             return None
+        p = o.predicted_trip_energy_j
         if self.cfg.plan_on == "p90" and o.predicted_trip_energy_p90_j is not None:
-            return o.predicted_trip_energy_p90_j
-        return o.predicted_trip_energy_j
+            p = o.predicted_trip_energy_p90_j
+        return None if p is None else p * self.soc_per_terminal
 
     def predicted_arrival(self, o: BusObservation, k: int, start_s: float, ratio_d: dict[str, float]) -> float:
         """Arrival of a bus on trip ``k``: the on-line prediction, else (no predictions, or none
@@ -224,7 +240,8 @@ class DynamicDispatcher(BaseDispatcher):
                 loc[k] = self.dest[t]
                 pred = self.predicted_energy(o)
                 pred = pred if pred is not None else self.energy_estimate(t, ratio_e)
-                energy[k] -= max(pred - (o.energy_used_j or 0.0), 0.0)
+                # energy_used_j is terminal energy, like the ECP's prediction: both in SOC units here
+                energy[k] -= max(pred - (o.energy_used_j or 0.0) * self.soc_per_terminal, 0.0)
                 start = self.trip_start.get(o.trip_id, now_s)
                 arr = self.predicted_arrival(o, t, start, ratio_d or {})
                 ready[k] = max(arr, now_s) + self.instance.min_turnaround_s

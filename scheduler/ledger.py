@@ -144,7 +144,7 @@ class FleetLedger:
                       auto_charging=x.state == BusState.CHARGING and x.auto)
             if x.last:
                 kw.update(last_trip_id=x.last[0], last_trip_energy_j=x.last[1],
-                          last_trip_arrival_s=x.last[2])
+                          last_trip_arrival_s=x.last[2], last_trip_terminal_energy_j=x.last[3])
             if x.state == BusState.ON_TRIP:
                 energy, p90, arrival, used = prediction(x, now)
                 kw.update(trip_id=self.instance.timetable.trips[x.trip].trip_id, destination=x.dest,
@@ -297,7 +297,7 @@ class FleetLedger:
         # the dispatchers learn what the trip took from the SOC they budget (SOC x capacity), not
         # the terminal energy: in SUMO the plant's SOC falls 4-5 % more (scheduler.history.trips_from_day)
         drawn_j = (self.rec[k]["soc_at_departure"] - x.soc) * self.instance.fleet.battery.capacity_j
-        x.last = (self.instance.timetable.trips[k].trip_id, float(drawn_j), now)
+        x.last = (self.instance.timetable.trips[k].trip_id, float(drawn_j), now, float(energy_j))
         x.trips_served += int(served)
         x.arrived_s = now
         x.state, x.location = BusState.IDLE, x.dest

@@ -61,6 +61,9 @@ class BusObservation:
     last_trip_id: str | None = None
     last_trip_energy_j: float | None = None
     last_trip_arrival_s: float | None = None
+    #: the last trip's energy at the pack's terminals (U x I), the quantity the on-line ECP
+    #: predicts; ``last_trip_energy_j`` is what the SOC fell by (times the capacity)
+    last_trip_terminal_energy_j: float | None = None
     energy_charged_j: float = 0.0
     #: charging by the shared charge-when-waiting rule (:class:`scheduler.ledger.LedgerRules`);
     #: a dispatcher's StartCharging takes such a plug over

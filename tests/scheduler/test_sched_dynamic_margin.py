@@ -83,3 +83,28 @@ def test_the_ratio_floor_is_a_scenario_key_left_out_of_run_ids_at_its_default():
     assert sc.replace(**{"dynamic.min_energy_ratio": 1.0}).to_dict()["dynamic"]["min_energy_ratio"] == 1.0
     with pytest.raises(InputError, match="min_energy_ratio"):
         sc.replace(**{"dynamic.min_energy_ratio": -0.5})
+
+
+def test_a_bus_on_its_way_is_budgeted_in_soc_units_from_the_ecps_terminal_prediction():
+    """The on-line ECP predicts terminal energy (U x I); the dispatcher budgets SOC x capacity, so
+    it scales a bus's predicted remaining energy by what the SOC fell per terminal joule on the
+    trips completed so far (1.05 here), and by 1 before the first."""
+    trips = [("t0", 0.0, 1800.0, "A", "B", 20.0), ("t1", 3600.0, 5400.0, "A", "B", 20.0)]
+    d = DynamicDispatcher(two_terminal_instance(trips, n_buses=2), None, DynamicConfig())
+    capacity_j = d.instance.fleet.battery.capacity_j
+    on_trip = BusObservation("bus_000", 0.6, BusState.ON_TRIP, destination="B", trip_id="t1",
+                             predicted_trip_energy_j=24.0 * J_PER_KWH, energy_used_j=8.0 * J_PER_KWH)
+
+    def energy_kwh() -> float:
+        ratio_e, ratio_d = d._ratios()
+        return d.fleet_state(3700.0, ratio_e, ratio_d).energy_j[d.bus_index["bus_000"]] / J_PER_KWH
+
+    d.observe(3700.0, [on_trip])
+    assert energy_kwh() == pytest.approx(0.6 * capacity_j / J_PER_KWH - 16.0, rel=1e-12)
+    d.observe(3700.0, [on_trip, BusObservation("bus_001", 0.5, BusState.IDLE, location="B", last_trip_id="t0",
+                                               last_trip_energy_j=21.0 * J_PER_KWH, last_trip_arrival_s=1800.0,
+                                               last_trip_terminal_energy_j=20.0 * J_PER_KWH)])
+    assert d.soc_per_terminal == pytest.approx(1.05, rel=1e-12)
+    assert energy_kwh() == pytest.approx(0.6 * capacity_j / J_PER_KWH - 1.05 * 16.0, rel=1e-12)
+    ratio_e, _ = d._ratios()  # the trip under way's ratio, in SOC units too, beats t0's 1.05
+    assert ratio_e["L"] == pytest.approx(1.05 * 24.0 / 20.0, rel=1e-12)

@@ -149,5 +149,6 @@ def test_a_dispatcher_learns_what_a_trip_took_from_the_soc_not_the_terminal_ener
     ledger.trip_done(a, 1000.0, 20 * J_PER_KWH)
     (o,) = ledger.observe(1000.0, None)
     assert o.last_trip_energy_j == pytest.approx(1.05 * 20 * J_PER_KWH, rel=1e-9)
+    assert o.last_trip_terminal_energy_j == pytest.approx(20 * J_PER_KWH, rel=1e-12)  # what the ECP predicts
     served = ledger.tables("test", 0, "none").per_trip
     assert served.loc[0, "actual_energy_kwh"] == pytest.approx(20.0)  # the trip table keeps the terminal energy
