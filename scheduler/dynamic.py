@@ -68,6 +68,12 @@ class DynamicConfig:
     #: ``weights.strand > 0``): sigma = energy_cv x the estimate, or the line's learned spread
     #: when that is wider
     energy_cv: float = 0.1
+    #: True: static's hold rule for the dispatcher too: the re-plan may give a trip to a bus that
+    #: stands at a charger short of energy, departing late by the time it takes to charge the
+    #: deficit (:func:`scheduler.replan.replan`), and a bus that fails the check at departure
+    #: charges where it stands until it passes (or the trip is ``max_delay_s`` late) instead of
+    #: handing the trip back to the re-plan, which then cancels it when no other bus passes
+    hold_to_charge: bool = False
     weights: ReplanWeights = ReplanWeights()
 
 
@@ -278,7 +284,7 @@ class DynamicDispatcher(BaseDispatcher):
         dh = self.instance.deadheads
         assign = replan(fs, up, dh.time_s, dh.energy_j, b.capacity_j, b.soc_min, b.reserve_soc, self.cap_soc,
                         self.cfg.buffer_soc, self.cfg.max_late_s, self.cfg.stage_window_s, self.cfg.weights,
-                        self.instance.min_turnaround_s)
+                        self.instance.min_turnaround_s, self.cfg.hold_to_charge)
         self.queue = {bus: [] for bus in self.bus_ids}
         for pos in np.argsort(up.departure_s, kind="stable"):
             if assign[pos] >= 0:
@@ -318,6 +324,12 @@ class DynamicDispatcher(BaseDispatcher):
         est = self.energy_estimate(self.instance.timetable.index[trip.trip_id], ratio_e)
         if o.soc >= b.reserve_soc and o.soc * b.capacity_j - est >= (b.soc_min + self.cfg.buffer_soc) * b.capacity_j:
             return None
+        c = self.instance.charger_at(o.location) if self.cfg.hold_to_charge else None
+        if c is not None:  # hold: charge where it stands until it passes; re-plan if the plug is taken
+            cmds = self._start_charging(bus, o, c.charger_id, b.soc_max,
+                                        f"hold {trip.trip_id}: charging until the energy check passes")
+            self.force = self.force or not (cmds or o.state == BusState.CHARGING)
+            return cmds
         self.queue[bus] = []
         self.force = True
         return []

@@ -13,6 +13,16 @@ destination, predicted energy \hat E_t, duration \hat T_t). With deadhead time/e
               - w_charge gain/C + w_strand P(strand)_bt
     P(strand)_bt = Phi(-(s_bt - \hat E_t - soc_min C) / sigma_t)   (only with w_strand > 0)
 
+With ``hold_to_charge`` a bus that stands where it can charge may also take a trip it is short
+of energy for by holding the departure while it charges the deficit (static's hold rule,
+:mod:`scheduler.static_dispatch`):
+
+    need_bt = max(reserve*C, \hat E_t + (soc_min + buffer)*C);  deficit_bt = max(need_bt - s_bt, 0)
+    hold_bt = deficit_bt / (P_b eta)   (infinite where the bus cannot charge, or above cap)
+    late_bt += hold_bt;  gain_bt += deficit_bt;  s_bt = need_bt where deficit_bt > 0
+
+so the trip departs ``hold_bt`` later and pays for it in lateness like any late bus.
+
 The last term is the expected cost of a stranding: the trip's energy is taken as normal with mean
 \hat E_t and standard deviation sigma_t, so a bus that would arrive just above the floor costs
 more than one with headroom, and a larger fleet buys safety instead of idle buses.
@@ -73,7 +83,8 @@ class UpcomingTrips:
 def replan(fs: FleetState, up: UpcomingTrips, dh_time_s: np.ndarray, dh_energy_j: np.ndarray,
            capacity_j: float, soc_min: float, reserve_soc: float, charge_cap_soc: float,
            buffer_soc: float = 0.02, max_late_s: float = 900.0, stage_window_s: float = 900.0,
-           weights: ReplanWeights = ReplanWeights(), min_turnaround_s: float = 0.0) -> np.ndarray:
+           weights: ReplanWeights = ReplanWeights(), min_turnaround_s: float = 0.0,
+           hold_to_charge: bool = False) -> np.ndarray:
     """Bus index for every upcoming trip (-1 = unassigned); see module docstring."""
     ready = fs.ready_s.astype(float).copy()
     loc = fs.location.copy()
@@ -99,6 +110,17 @@ def replan(fs: FleetState, up: UpcomingTrips, dh_time_s: np.ndarray, dh_energy_j
         wait = np.maximum(dep - arrive, 0.0)
         gain = np.minimum(fs.charge_rate_w[:, None] * wait, np.maximum(cap - e, 0.0)[:, None])
         start = e[:, None] + gain - dh_energy_j[loc[:, None], o[None, :]]
+        if hold_to_charge:
+            need = np.maximum(reserve_soc * capacity_j, up.energy_j[T] + (soc_min + buffer_soc) * capacity_j)[None, :]
+            deficit = np.maximum(need - start, 0.0)
+            rate = fs.charge_rate_w[:, None]
+            can = (rate > 0.0) & (e[:, None] + gain + deficit <= cap)
+            hold = np.where(deficit > 0.0, np.where(can, deficit / np.where(rate > 0.0, rate, 1.0), np.inf), 0.0)
+            late = np.maximum(arrive - dep, 0.0) + hold
+            gain = gain + np.where(np.isfinite(hold), deficit, 0.0)
+            start = np.where(np.isfinite(hold), np.maximum(start, need), start)
+        else:
+            hold = np.zeros_like(late)
         end = start - up.energy_j[T][None, :]
         feas = ((start >= reserve_soc * capacity_j) & (end >= (soc_min + buffer_soc) * capacity_j)
                 & (late <= max_late_s) & fs.available[:, None])
@@ -115,7 +137,7 @@ def replan(fs: FleetState, up: UpcomingTrips, dh_time_s: np.ndarray, dh_energy_j
         ok = cost[r, c] < BIG
         r, c = r[ok], c[ok]
         out[T[c]] = r
-        ready[r] = np.maximum(arrive[r, c], dep[0, c]) + up.duration_s[T[c]] + min_turnaround_s
+        ready[r] = np.maximum(arrive[r, c], dep[0, c]) + hold[r, c] + up.duration_s[T[c]] + min_turnaround_s
         loc[r] = up.destination[T[c]]
         e[r] = end[r, c]
         spare[r] = False

@@ -1,0 +1,82 @@
+"""The dispatcher's hold rule (``[dynamic] hold_to_charge``): a trip may wait while a bus that
+stands at a charger charges the energy it lacks, as static's executor holds a trip."""
+
+import numpy as np
+import pytest
+
+from ebus.glossary import J_PER_KWH
+from scenarios.config import default_scenario
+from scheduler.dynamic import DynamicConfig, DynamicDispatcher
+from scheduler.model import Charger
+from scheduler.protocol import BusObservation, BusState, CancelTrip, StartCharging, StartTrip
+from scheduler.replan import FleetState, ReplanWeights, UpcomingTrips, replan
+from tests.scheduler.sched_helpers import two_terminal_instance
+
+C_J = 100 * J_PER_KWH
+ZERO = np.zeros((1, 1))
+RATE_W = 150_000.0
+
+
+def held(energy_kwh: float, rate_w: float = RATE_W, max_late_s: float = 900.0, hold: bool = True,
+         ready_s: float = 600.0) -> tuple[int, float]:
+    """(bus, its ready time after the trip) a re-plan gives one 20 kWh trip departing at 600 s to
+    one bus standing where the trip starts, ready at ``ready_s``, charging at ``rate_w`` there."""
+    fs = FleetState(np.array([ready_s]), np.zeros(1, dtype=int), np.array([energy_kwh * J_PER_KWH]),
+                    np.array([rate_w]), np.array([False]), np.ones(1, dtype=bool))
+    up = UpcomingTrips(np.array([600.0]), np.array([0]), np.array([0]), np.array([20 * J_PER_KWH]),
+                       np.array([1800.0]), np.array([0]))
+    out = replan(fs, up, ZERO, ZERO, C_J, soc_min=0.1, reserve_soc=0.3, charge_cap_soc=0.8,
+                 buffer_soc=0.02, max_late_s=max_late_s, weights=ReplanWeights(), hold_to_charge=hold)
+    return int(out[0]), out
+
+
+def test_a_short_bus_at_a_charger_takes_the_trip_late_by_the_time_to_charge_its_deficit():
+    # the trip needs 20 + 12 = 32 kWh at departure; the bus has 27: 5 kWh at 150 kW is 120 s
+    assert held(27.0)[0] == 0
+    assert held(27.0, hold=False)[0] == -1  # without the rule the trip has no bus
+    assert held(27.0, rate_w=0.0)[0] == -1  # where it cannot charge, it cannot hold
+    assert held(27.0, max_late_s=119.0)[0] == -1 and held(27.0, max_late_s=121.0)[0] == 0
+    # a bus that also arrives late holds on top of its own lateness
+    assert held(27.0, ready_s=1380.0, max_late_s=900.0)[0] == 0
+    assert held(27.0, ready_s=1390.0, max_late_s=900.0)[0] == -1
+    assert held(40.0, rate_w=0.0)[0] == 0  # enough energy: no hold, no charger needed
+
+
+def test_the_hold_never_charges_beyond_the_charging_cap():
+    # 32 kWh needed, cap 80 kWh: feasible; a trip needing more than the cap stays unassigned
+    fs = FleetState(np.array([600.0]), np.zeros(1, dtype=int), np.array([70 * J_PER_KWH]),
+                    np.array([RATE_W]), np.array([False]), np.ones(1, dtype=bool))
+    up = UpcomingTrips(np.array([600.0]), np.array([0]), np.array([0]), np.array([75 * J_PER_KWH]),
+                       np.array([1800.0]), np.array([0]))
+    out = replan(fs, up, ZERO, ZERO, C_J, soc_min=0.1, reserve_soc=0.3, charge_cap_soc=0.8, max_late_s=3600.0,
+                 hold_to_charge=True)
+    assert out[0] == -1  # 75 + 12 = 87 kWh > 80 kWh cap
+
+
+def dispatcher_at_departure(hold: bool, state: BusState = BusState.IDLE) -> list:
+    """Commands for a bus at the charger's terminal that fails the energy check at its trip's departure."""
+    inst = two_terminal_instance([("t0", 600.0, 2400.0, "A", "B", 20.0)], n_buses=1, depot_time_s=0.0,
+                                 chargers=(Charger("cA", "A", RATE_W),))
+    d = DynamicDispatcher(inst, None, DynamicConfig(hold_to_charge=hold))
+    cid, loc = "cA", "A"
+    soc = 0.19  # below the default reserve (0.20): fails the check
+    obs = BusObservation("bus_000", soc, state, location=loc, charger_id=cid if state == BusState.CHARGING else None,
+                         auto_charging=state == BusState.CHARGING)
+    d.observe(600.0, [obs])
+    return d.control(600.0), d
+
+
+def test_a_bus_failing_the_check_at_its_charger_holds_and_charges_only_with_the_rule():
+    cmds, d = dispatcher_at_departure(hold=True)
+    assert [type(c) for c in cmds] == [StartCharging] and "hold t0" in cmds[0].reason
+    assert d.queue["bus_000"] == ["t0"]  # the trip stays with its bus while it charges
+    cmds, d = dispatcher_at_departure(hold=False)  # without it: no bus in the re-plan, cancelled
+    assert [c.trip_id for c in cmds if isinstance(c, CancelTrip)] == ["t0"] and d.queue["bus_000"] == []
+    assert not any(isinstance(c, StartTrip) for c in cmds)
+
+
+def test_the_hold_key_is_a_scenario_key_left_out_of_run_ids_at_its_default():
+    sc = default_scenario()
+    assert "hold_to_charge" not in sc.to_dict()["dynamic"]
+    on = sc.replace(**{"dynamic.hold_to_charge": True})
+    assert on.dynamic.hold_to_charge is True and on.to_dict()["dynamic"]["hold_to_charge"] is True
