@@ -36,7 +36,8 @@ import numpy as np
 from scheduler.dispatch_base import BaseDispatcher
 from scheduler.model import Instance, Trip
 from scheduler.plan import Plan
-from scheduler.protocol import BusObservation, BusState, CallSpare, CancelTrip, Command, Deadhead, StartTrip
+from scheduler.protocol import (BusObservation, BusState, CallSpare, CancelTrip, Command, Deadhead, StartTrip,
+                                StopCharging)
 from scheduler.replan import FleetState, ReplanWeights, UpcomingTrips, replan
 
 
@@ -325,12 +326,28 @@ class DynamicDispatcher(BaseDispatcher):
         if o.soc >= b.reserve_soc and o.soc * b.capacity_j - est >= (b.soc_min + self.cfg.buffer_soc) * b.capacity_j:
             return None
         c = self.instance.charger_at(o.location) if self.cfg.hold_to_charge else None
-        if c is not None:  # hold: charge where it stands until it passes; re-plan if the plug is taken
-            cmds = self._start_charging(bus, o, c.charger_id, b.soc_max,
-                                        f"hold {trip.trip_id}: charging until the energy check passes")
-            self.force = self.force or not (cmds or o.state == BusState.CHARGING)
-            return cmds
+        if c is not None:
+            return self._hold(bus, trip, o, c.charger_id)
         self.queue[bus] = []
+        self.force = True
+        return []
+
+    def _hold(self, bus: str, trip: Trip, o: BusObservation, charger_id: str) -> list[Command]:
+        """Charge a bus that failed the check at departure where it stands until it passes. A bus
+        charging there on a request without work gives its plug up (a held trip comes first);
+        with no plug to be had, the re-plan looks for another bus."""
+        why = f"hold {trip.trip_id}: charging until the energy check passes"
+        smax = self.instance.fleet.battery.soc_max
+        cmds = self._start_charging(bus, o, charger_id, smax, why)
+        if cmds or o.state == BusState.CHARGING:
+            return cmds
+        idle = [x for b, x in self.obs.items() if b != bus and x.state == BusState.CHARGING
+                and not x.auto_charging and x.charger_id == charger_id and not self.queue.get(b)]
+        if idle:
+            other = max(idle, key=lambda x: (x.soc, x.bus_id))
+            self._plugs_used[charger_id] -= 1
+            return [StopCharging(other.bus_id, f"plug to {bus}, held for {trip.trip_id}")] + \
+                self._start_charging(bus, o, charger_id, smax, why)
         self.force = True
         return []
 

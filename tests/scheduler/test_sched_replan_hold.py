@@ -8,7 +8,7 @@ from ebus.glossary import J_PER_KWH
 from scenarios.config import default_scenario
 from scheduler.dynamic import DynamicConfig, DynamicDispatcher
 from scheduler.model import Charger
-from scheduler.protocol import BusObservation, BusState, CancelTrip, StartCharging, StartTrip
+from scheduler.protocol import BusObservation, BusState, CancelTrip, StartCharging, StartTrip, StopCharging
 from scheduler.replan import FleetState, ReplanWeights, UpcomingTrips, replan
 from tests.scheduler.sched_helpers import two_terminal_instance
 
@@ -73,6 +73,24 @@ def test_a_bus_failing_the_check_at_its_charger_holds_and_charges_only_with_the_
     cmds, d = dispatcher_at_departure(hold=False)  # without it: no bus in the re-plan, cancelled
     assert [c.trip_id for c in cmds if isinstance(c, CancelTrip)] == ["t0"] and d.queue["bus_000"] == []
     assert not any(isinstance(c, StartTrip) for c in cmds)
+
+
+def test_a_held_trip_takes_the_plug_from_a_bus_charging_without_work():
+    """One plug at A, held by bus_001 on a charging request (it arrived 10 s ago, too late for
+    t0, and has no trip in the horizon): the bus held for t0 gets the plug."""
+    trips = [("t0", 600.0, 2400.0, "A", "B", 20.0), ("t1", 9000.0, 10800.0, "A", "B", 20.0)]
+    inst = two_terminal_instance(trips, n_buses=2, depot_time_s=0.0, chargers=(Charger("cA", "A", RATE_W),))
+    d = DynamicDispatcher(inst, None, DynamicConfig(hold_to_charge=True))
+    short = BusObservation("bus_000", 0.19, BusState.IDLE, location="A")
+    full = BusObservation("bus_001", 0.70, BusState.CHARGING, location="A", charger_id="cA",
+                          last_trip_id="t_earlier", last_trip_arrival_s=590.0)
+    d.observe(600.0, [short, full])
+    cmds = d.control(600.0)
+    stops = [c.bus_id for c in cmds if isinstance(c, StopCharging)]
+    starts = [c.bus_id for c in cmds if isinstance(c, StartCharging)]
+    assert stops == ["bus_001"] and starts == ["bus_000"]
+    assert cmds.index(next(c for c in cmds if isinstance(c, StopCharging))) < cmds.index(
+        next(c for c in cmds if isinstance(c, StartCharging)))  # the plug is freed first
 
 
 def test_the_hold_key_is_a_scenario_key_left_out_of_run_ids_at_its_default():
