@@ -1,6 +1,7 @@
 """Scenario sweeps: a grid of scenario overrides x seeds, each point one resumable run.
 
     python -m scenarios.sweep FILE [--out DIR] [--workers N] [--scheduler tcp://HOST:PORT]
+    python -m scenarios.sweep FILE --trace RUN_ID [--out DIR]   # one run, every output kept
 
 A sweep file (TOML) names a base scenario, a grid of overrides and the seeds::
 
@@ -599,7 +600,25 @@ def _parser() -> argparse.ArgumentParser:
     add_cluster_arguments(ap)
     ap.add_argument("--progress-every-s", type=float, default=30.0,
                     help="without a terminal: seconds between one-line progress reports")
+    ap.add_argument("--trace", default=None, metavar="RUN_ID",
+                    help="run only this run of the file (its run_id, as in summary.csv) and keep every "
+                         "output of the main job (decisions, SOC, charging, trips) in --out "
+                         f"(default: {SWEEPS_ROOT}/<[sweep] name>_trace/RUN_ID), replaced atomically")
     return ap
+
+
+def trace_run(sweep: Sweep, run_id: str, out: Path) -> list[dict]:
+    """One run of a sweep with every output of the main job (:func:`scenarios.app.run_scenario`):
+    to see why a run of a study did what it did. Returns its summaries."""
+    from scenarios.app import run_scenario  # noqa: PLC0415
+    from scenarios.config import Scenario  # noqa: PLC0415
+
+    spec = next((r for r in sweep.runs if r.run_id == run_id), None)
+    if spec is None:
+        raise InputError(f"--trace: no run {run_id!r} in {sweep.source} (its run ids are the file's "
+                         f"grid x seeds, as in summary.csv: {sweep.runs[0].run_id}, ...)")
+    scenario = Scenario.from_dict(spec.scenario, f"run {spec.run_id}")
+    return run_scenario(scenario, out, spec.modes, spec.until)[0]
 
 
 def main(argv=None) -> int:
@@ -610,6 +629,11 @@ def main(argv=None) -> int:
         if not args.progress_every_s > 0:
             raise InputError(f"--progress-every-s: expected a number > 0, got {args.progress_every_s}")
         sweep = load_sweep(args.file)
+        if args.trace is not None:
+            out = args.out or SWEEPS_ROOT / f"{sweep.name}_trace" / args.trace
+            summaries = trace_run(sweep, args.trace, out)
+            print(json.dumps({"out": str(out), "summaries": summaries}, default=str))
+            return EXIT_OK
         out = args.out or SWEEPS_ROOT / sweep.name
         preflight_output_dir(out, "--out", require_replaceable=False)
         t0 = time.perf_counter()

@@ -180,6 +180,27 @@ def test_local_sweep_writes_one_file_per_run(local_out, tiny_file):
 
 
 @pytest.mark.sumo
+def test_one_run_of_a_sweep_traced_keeps_every_output_and_matches_the_sweep(local_out, tiny_file, tmp_path, capsys):
+    """``--trace RUN_ID`` re-runs one run of a study with the main job's outputs (decisions, SOC,
+    charging), to see why it did what it did: the same day as the sweep's run."""
+    sweep = load_sweep(tiny_file)
+    run_id = sweep.runs[1].run_id
+    out = tmp_path / "trace"
+    assert main([str(tiny_file), "--trace", run_id, "--out", str(out)]) == 0
+    for name in ("decisions_static.parquet", "soc_static.parquet", "charging_static.parquet", "summary.json"):
+        assert (out / name).is_file(), name
+    _, swept = read_run(local_out / "runs" / f"{run_id}.parquet")
+    traced = pd.read_parquet(out / "trips.parquet")
+    cols = ["trip_id", "bus_id", "status", "actual_departure_s", "actual_energy_kwh"]
+    pd.testing.assert_frame_equal(traced.sort_values("trip_id")[cols].reset_index(drop=True),
+                                  swept.sort_values("trip_id")[cols].reset_index(drop=True))
+    capsys.readouterr()
+    assert main([str(tiny_file), "--trace", "no-such-run", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--trace: no run 'no-such-run'" in err[0]
+
+
+@pytest.mark.sumo
 def test_dask_cluster_gives_the_same_results(local_out, tiny_file, tmp_path):
     import shutil
 
