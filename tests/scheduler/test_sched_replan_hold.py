@@ -2,7 +2,6 @@
 stands at a charger charges the energy it lacks, as static's executor holds a trip."""
 
 import numpy as np
-import pytest
 
 from ebus.glossary import J_PER_KWH
 from scenarios.config import default_scenario
@@ -18,51 +17,45 @@ RATE_W = 150_000.0
 
 
 def held(energy_kwh: float, rate_w: float = RATE_W, max_late_s: float = 900.0, hold: bool = True,
-         ready_s: float = 600.0) -> tuple[int, float]:
-    """(bus, its ready time after the trip) a re-plan gives one 20 kWh trip departing at 600 s to
-    one bus standing where the trip starts, ready at ``ready_s``, charging at ``rate_w`` there."""
+         ready_s: float = 600.0, trip_kwh: float = 20.0) -> int:
+    """The bus (0, or -1 for none) a re-plan gives one trip departing at 600 s to one bus standing
+    where the trip starts, ready at ``ready_s``, charging at ``rate_w`` there (cap 80 kWh)."""
     fs = FleetState(np.array([ready_s]), np.zeros(1, dtype=int), np.array([energy_kwh * J_PER_KWH]),
                     np.array([rate_w]), np.array([False]), np.ones(1, dtype=bool))
-    up = UpcomingTrips(np.array([600.0]), np.array([0]), np.array([0]), np.array([20 * J_PER_KWH]),
+    up = UpcomingTrips(np.array([600.0]), np.array([0]), np.array([0]), np.array([trip_kwh * J_PER_KWH]),
                        np.array([1800.0]), np.array([0]))
     out = replan(fs, up, ZERO, ZERO, C_J, soc_min=0.1, reserve_soc=0.3, charge_cap_soc=0.8,
                  buffer_soc=0.02, max_late_s=max_late_s, weights=ReplanWeights(), hold_to_charge=hold)
-    return int(out[0]), out
+    return int(out[0])
 
 
 def test_a_short_bus_at_a_charger_takes_the_trip_late_by_the_time_to_charge_its_deficit():
     # the trip needs 20 + 12 = 32 kWh at departure; the bus has 27: 5 kWh at 150 kW is 120 s
-    assert held(27.0)[0] == 0
-    assert held(27.0, hold=False)[0] == -1  # without the rule the trip has no bus
-    assert held(27.0, rate_w=0.0)[0] == -1  # where it cannot charge, it cannot hold
-    assert held(27.0, max_late_s=119.0)[0] == -1 and held(27.0, max_late_s=121.0)[0] == 0
+    assert held(27.0) == 0
+    assert held(27.0, hold=False) == -1  # without the rule the trip has no bus
+    assert held(27.0, rate_w=0.0) == -1  # where it cannot charge, it cannot hold
+    assert held(27.0, max_late_s=119.0) == -1 and held(27.0, max_late_s=121.0) == 0
     # a bus that also arrives late holds on top of its own lateness
-    assert held(27.0, ready_s=1380.0, max_late_s=900.0)[0] == 0
-    assert held(27.0, ready_s=1390.0, max_late_s=900.0)[0] == -1
-    assert held(40.0, rate_w=0.0)[0] == 0  # enough energy: no hold, no charger needed
+    assert held(27.0, ready_s=1380.0, max_late_s=900.0) == 0
+    assert held(27.0, ready_s=1390.0, max_late_s=900.0) == -1
+    assert held(40.0, rate_w=0.0) == 0  # enough energy: no hold, no charger needed
 
 
 def test_the_hold_never_charges_beyond_the_charging_cap():
-    # 32 kWh needed, cap 80 kWh: feasible; a trip needing more than the cap stays unassigned
-    fs = FleetState(np.array([600.0]), np.zeros(1, dtype=int), np.array([70 * J_PER_KWH]),
-                    np.array([RATE_W]), np.array([False]), np.ones(1, dtype=bool))
-    up = UpcomingTrips(np.array([600.0]), np.array([0]), np.array([0]), np.array([75 * J_PER_KWH]),
-                       np.array([1800.0]), np.array([0]))
-    out = replan(fs, up, ZERO, ZERO, C_J, soc_min=0.1, reserve_soc=0.3, charge_cap_soc=0.8, max_late_s=3600.0,
-                 hold_to_charge=True)
-    assert out[0] == -1  # 75 + 12 = 87 kWh > 80 kWh cap
+    # a bus at 50 kWh: a 60 kWh trip needs 72 kWh at departure, within the 80 kWh cap, so it holds;
+    # a 70 kWh trip needs 82 kWh, above the cap, and stays unassigned however long it may wait
+    assert held(50.0, trip_kwh=60.0, max_late_s=3600.0) == 0
+    assert held(50.0, trip_kwh=70.0, max_late_s=3600.0) == -1
 
 
-def dispatcher_at_departure(hold: bool, state: BusState = BusState.IDLE) -> list:
-    """Commands for a bus at the charger's terminal that fails the energy check at its trip's departure."""
+def dispatcher_at_departure(hold: bool) -> tuple[list, DynamicDispatcher]:
+    """Commands for an idle bus at the charger's terminal that fails the energy check at its
+    trip's departure, and the dispatcher."""
     inst = two_terminal_instance([("t0", 600.0, 2400.0, "A", "B", 20.0)], n_buses=1, depot_time_s=0.0,
                                  chargers=(Charger("cA", "A", RATE_W),))
     d = DynamicDispatcher(inst, None, DynamicConfig(hold_to_charge=hold))
-    cid, loc = "cA", "A"
-    soc = 0.19  # below the default reserve (0.20): fails the check
-    obs = BusObservation("bus_000", soc, state, location=loc, charger_id=cid if state == BusState.CHARGING else None,
-                         auto_charging=state == BusState.CHARGING)
-    d.observe(600.0, [obs])
+    # SOC 0.19, below the default reserve (0.20): fails the check
+    d.observe(600.0, [BusObservation("bus_000", 0.19, BusState.IDLE, location="A")])
     return d.control(600.0), d
 
 
