@@ -328,7 +328,9 @@ def test_the_plot_names_each_policys_own_top_fleet(tmp_path):
                                          ("fair_fleet_congested_history_hold", 21),
                                          ("fair_fleet_congested_history_hold_no_predictions", 21),
                                          ("fair_fleet_one_plug_history_hold", 20),
-                                         ("fair_fleet_one_plug_history_hold_no_predictions", 20)])
+                                         ("fair_fleet_one_plug_history_hold_no_predictions", 20),
+                                         ("fair_fleet_congested_history_p95_check_calibrated", 21),
+                                         ("fair_fleet_one_plug_history_p95_check_calibrated", 20)])
 def test_a_fixed_fleet_file_reuses_the_walks_runs(stem, buses):
     """The ``_atN`` files compare the policies at one fleet by running into the search's sweep
     directory: their run ids must be the ones the walk gives that fleet (docs/fair.md round 15)."""
