@@ -340,3 +340,27 @@ def test_a_fixed_fleet_file_reuses_the_walks_runs(stem, buses):
             for c in chains_of(load_sweep(sweeps / f"{stem}.toml"), buses, 0)}
     fixed = {(dict(r.point)["traffic"], r.seed): r.run_id for r in load_sweep(at).runs}
     assert len(fixed) == 10 and fixed == {k: walk[k] for k in fixed}
+
+
+@pytest.mark.parametrize("stem, base, changed", [
+    ("fair_fleet_congested_history_p95_check_calibrated", "fair_fleet_congested_history_p95_check",
+     {"prediction_mode"}),
+    ("fair_fleet_one_plug_history_p95_check_calibrated", "fair_fleet_one_plug_history_p95_check",
+     {"prediction_mode"}),
+    ("fair_fleet_congested_history_p95_check_calibrated_heldout",
+     "fair_fleet_congested_history_p95_check_calibrated", set()),
+    ("fair_fleet_congested_history_p95_check_no_predictions_heldout",
+     "fair_fleet_congested_history_p95_check_no_predictions", set())])
+def test_an_ablation_file_changes_only_what_it_says(stem, base, changed):
+    """Round 18's files: the learned-mode walks differ from round 17's only in the prediction mode
+    (the paper's there), the held-out walks from theirs only in the seeds (11-20 against 1-10)."""
+    sweeps = Path(__file__).resolve().parents[2] / "scenarios" / "sweeps"
+    new, old = load_sweep(sweeps / f"{stem}.toml"), load_sweep(sweeps / f"{base}.toml")
+    a, b = new.runs[0].scenario, old.runs[0].scenario
+    meta = {k for k in a["meta"] if a["meta"][k] != b["meta"][k]} - {"seed"}
+    assert meta == changed and {k for k in a if k != "meta" and a[k] != b[k]} == set()
+    if changed:
+        assert (a["meta"]["prediction_mode"], b["meta"]["prediction_mode"]) == ("calibrated", "paper")
+        assert new.seeds == old.seeds
+    else:
+        assert new.seeds == tuple(range(11, 21)) and old.seeds == tuple(range(1, 11))
