@@ -5,8 +5,8 @@ fleet is at least the LP optimum of min sum x_p, sum_{p covers i} x_p >= 1, x >=
 are priced by a dynamic programme over every connection :func:`scheduler.connections.connect`
 makes time-feasible, with the energy at each trip's start rounded up to a grid: a relaxation of
 the planning model (the rounding only ever adds energy), so the bound holds for every plan
-:func:`scheduler.plan.check_plan` accepts. Unlike the chain bound (:mod:`scheduler.bounds`) it
-sees every trip of the day at once, so the lines' shortages that coincide count.
+:func:`scheduler.plan.check_plan` accepts. Unlike the chain bound (:mod:`scheduler.bounds`),
+which looks at one window of departures at a time, it weighs every trip of the day at once.
 """
 
 from __future__ import annotations
@@ -245,6 +245,8 @@ def lp_bound(instance: Instance, ta: TripArrays, min_charge_s: float, blocks: li
     at most the least fleet too. With ``groups`` the duals are y_i = mu_g(i) of the grouped
     master, still >= 0, and the same bound holds.
     """
+    if not energy_step_j > 0 or not 0 <= smoothing < 1 or columns_per_round < 1:
+        raise ValueError("lp_bound: energy_step_j must be > 0, smoothing in [0, 1), columns_per_round >= 1")
     t0 = time.perf_counter()
     b = instance.fleet.battery
     tol_j = ENERGY_TOL_FRACTION * b.capacity_j

@@ -3,6 +3,7 @@ and stronger than the chain bound where the lines' shortages coincide."""
 import math
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, example, given, settings
 
 from scheduler.lns import solve_lns
@@ -75,3 +76,10 @@ def test_it_proves_a_two_line_day_optimal_where_the_chain_bound_cannot():
     assert plan.lower_bound.chain == 13 and plan.fleet_size == 14
     assert r.value == 14 and r.lp_lower > 13.0
     assert np.isfinite(r.lp_upper) and r.lp_upper >= r.lp_lower
+
+
+@pytest.mark.parametrize("kw", [{"energy_step_j": 0.0}, {"smoothing": 1.0}, {"columns_per_round": 0}])
+def test_bad_parameters_are_refused_with_the_name(kw):
+    inst = two_terminal_instance([("t1", 0, 1000, "A", "B", 20)])
+    with pytest.raises(ValueError, match="^lp_bound:"):
+        lp_bound(inst, arrays(inst), CFG.min_charge_s, **kw)
