@@ -94,6 +94,29 @@ class _ArcTable:
         return np.maximum(plain, charged)
 
 
+@dataclass(frozen=True, eq=False)
+class EnergyLimits:
+    """The energies the chain and LP bounds check a chain against [J], lenient by check_plan's
+    tolerance: the least start energy of each trip (``floor_j``), the least energy to charge
+    (``soc_min_j``), a block's start energy when it begins with each trip (``pull_j``) and the
+    most a bus can hold mid-block, max(pull-out energy, charge cap) (``top_j``)."""
+
+    floor_j: np.ndarray
+    soc_min_j: float
+    pull_j: np.ndarray
+    top_j: float
+
+    @classmethod
+    def of(cls, instance: Instance, ta: TripArrays) -> "EnergyLimits":
+        b = instance.fleet.battery
+        tol_j = ENERGY_TOL_FRACTION * b.capacity_j
+        pull_j = b.initial_soc * b.capacity_j - ta.pullout_energy_j
+        caps = [min(b.soc_max, c.cv_threshold_soc) * b.capacity_j for c in instance.chargers]
+        return cls(floor_j=start_energy_lower_bound(instance, ta) - tol_j,
+                   soc_min_j=b.soc_min * b.capacity_j - tol_j, pull_j=pull_j,
+                   top_j=max([float(pull_j.max())] + caps))
+
+
 def _timed_chains(arcs: _ArcTable, order: np.ndarray, use: np.ndarray) -> np.ndarray:
     """For each trip of ``use``, the most trips of ``use`` one bus can drive in a row ending
     with it by the timetable alone (no energy); 0 outside ``use``."""
@@ -134,10 +157,8 @@ def longest_chains(instance: Instance, ta: TripArrays, arcs: _ArcTable, start_en
     :func:`scheduler.connections.simulate_block`'s tolerances in the lenient direction, so the
     lengths are upper bounds of what any plan that passes :func:`scheduler.plan.check_plan` drives.
     """
-    b = instance.fleet.battery
-    tol_j = ENERGY_TOL_FRACTION * b.capacity_j
-    floor_j = start_energy_lower_bound(instance, ta) - tol_j
-    soc_min_j = b.soc_min * b.capacity_j - tol_j
+    lim = EnergyLimits.of(instance, ta)
+    floor_j, soc_min_j = lim.floor_j, lim.soc_min_j
     order = np.lexsort((ta.arrival_s, ta.departure_s))
     timed = _timed_chains(arcs, order, use)
     best = np.full((use.size, int(timed.max(initial=0)) + 1), -np.inf)  # column c: chains of c trips
@@ -204,10 +225,8 @@ def chain_bound(instance: Instance, ta: TripArrays, min_charge_s: float,
     planning model, and only up to the cap: the time and the granularity of charging count.
     """
     dep = ta.departure_s
-    b = instance.fleet.battery
-    pull_j = b.initial_soc * b.capacity_j - ta.pullout_energy_j
-    caps = [min(b.soc_max, c.cv_threshold_soc) * b.capacity_j for c in instance.chargers]
-    top_j = max([float(pull_j.max())] + caps)
+    lim = EnergyLimits.of(instance, ta)
+    pull_j, top_j = lim.pull_j, lim.top_j
     first, span = float(dep.min()), float(ta.arrival_s.max() - dep.min())
     arcs = _ArcTable.build(instance, ta, min_charge_s)
     bound = 1

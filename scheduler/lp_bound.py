@@ -19,8 +19,8 @@ import highspy
 import numba
 import numpy as np
 
-from scheduler.bounds import _ArcTable
-from scheduler.connections import ENERGY_TOL_FRACTION, TripArrays, start_energy_lower_bound
+from scheduler.bounds import EnergyLimits, _ArcTable
+from scheduler.connections import TripArrays
 from scheduler.model import Instance
 
 #: energy grid of the pricing programme [J] (0.25 kWh)
@@ -132,7 +132,7 @@ class _Master:
     the covering LP itself, with coarser groups a relaxation of it (every cover satisfies the
     sums), whose duals are the covering duals restricted to be equal within a group.
     HiGHS keeps its basis between solves, so a round re-optimises from the last one (scipy's
-    linprog cannot warm-start: there the master took 90 % of the time)."""
+    linprog cannot warm-start: there the master took over 90 % of the time)."""
 
     def __init__(self, groups: np.ndarray) -> None:
         self.groups = groups
@@ -248,14 +248,9 @@ def lp_bound(instance: Instance, ta: TripArrays, min_charge_s: float, blocks: li
     if not energy_step_j > 0 or not 0 <= smoothing < 1 or columns_per_round < 1:
         raise ValueError("lp_bound: energy_step_j must be > 0, smoothing in [0, 1), columns_per_round >= 1")
     t0 = time.perf_counter()
-    b = instance.fleet.battery
-    tol_j = ENERGY_TOL_FRACTION * b.capacity_j
-    floor_j = start_energy_lower_bound(instance, ta) - tol_j
-    pull_j = b.initial_soc * b.capacity_j - ta.pullout_energy_j
-    caps = [min(b.soc_max, c.cv_threshold_soc) * b.capacity_j for c in instance.chargers]
-    top_j = max([float(pull_j.max())] + caps)
-    g0 = float(floor_j.min())
-    n_grid = int(math.ceil((top_j - g0) / energy_step_j)) + 1
+    lim = EnergyLimits.of(instance, ta)  # the chain bound's checks, exactly
+    g0 = float(lim.floor_j.min())
+    n_grid = int(math.ceil((lim.top_j - g0) / energy_step_j)) + 1
     arcs = _ArcTable.build(instance, ta, min_charge_s)
     order = np.lexsort((ta.arrival_s, ta.departure_s))
     cols = (arcs.src, arcs.dh_energy_j[:, 0], arcs.pre_charge_energy_j[:, 0], arcs.via_energy_j[:, 0],
@@ -267,8 +262,8 @@ def lp_bound(instance: Instance, ta: TripArrays, min_charge_s: float, blocks: li
     master.kept = len(master)
     for block in blocks:
         master.add(list(block))
-    price_args = (order, arcs.at, *cols, ta.energy_j, floor_j, pull_j)
-    grid = (g0, energy_step_j, n_grid, b.soc_min * b.capacity_j - tol_j)
+    price_args = (order, arcs.at, *cols, ta.energy_j, lim.floor_j, lim.pull_j)
+    grid = (g0, energy_step_j, n_grid, lim.soc_min_j)
     best_lower, upper, converged, rounds = 0.0, float(n), False, 0
     center = np.zeros(n)  # the best dual found, scaled feasible (Wentges' stability centre)
     while rounds < max_rounds and time.perf_counter() - t0 < time_limit_s:
