@@ -12,7 +12,8 @@ Every ``replan_interval_s`` (and at once after any bus changes state, or a vetoe
 2. predicts each bus's availability: idle/charging -> now, where it stands, soc*C; on a trip ->
    ECP predicted arrival at the destination with soc*C - (E_trip - energy used so far), the ECP's
    terminal energies scaled to SOC units by :attr:`DynamicDispatcher.soc_per_terminal`; deadheading
-   -> its ETA at the deadhead destination;
+   -> its ETA at the deadhead destination (``on_trip_predictions`` keeps only one of the two
+   on-trip predictions, the other taken as without predictions);
 3. assigns buses to the trips departing within ``horizon_s`` with :func:`scheduler.replan.replan`
    (staged linear_sum_assignment; lateness, deadhead, spare use and block swaps cost; reserve or
    arrival-SOC violations are infeasible; charging while waiting has value; with
@@ -56,6 +57,11 @@ class DynamicConfig:
     #: False: plan on the observed SOC and the per-line ratios of completed trips only (no on-trip
     #: energy or arrival predictions), to measure what the predictions add
     use_predictions: bool = True
+    #: with ``use_predictions``: which on-trip predictions the re-plan takes, to tell their effects
+    #: apart: "energy_and_arrival" (both), "energy" (arrivals from the planned running time times
+    #: the line's learned ratio, as without predictions) or "arrival" (a bus's energy at arrival
+    #: from its trip's estimate, as without predictions)
+    on_trip_predictions: str = "energy_and_arrival"
     #: "fixed": a line's estimate is its ratio times ``energy_margin``; "spread": its ratio plus
     #: ``spread_z`` standard deviations of its completed trips' ratios (module docstring, step 1)
     margin_rule: str = "fixed"
@@ -76,6 +82,11 @@ class DynamicConfig:
     #: handing the trip back to the re-plan, which then cancels it when no other bus passes
     hold_to_charge: bool = False
     weights: ReplanWeights = ReplanWeights()
+
+    def __post_init__(self) -> None:
+        if self.on_trip_predictions not in ("energy_and_arrival", "energy", "arrival"):
+            raise ValueError(f"DynamicConfig.on_trip_predictions: {self.on_trip_predictions!r} is not one of "
+                             "'energy_and_arrival', 'energy', 'arrival'")
 
 
 class DynamicDispatcher(BaseDispatcher):
@@ -157,11 +168,15 @@ class DynamicDispatcher(BaseDispatcher):
     def _ratios(self) -> tuple[dict[str, float], dict[str, float]]:
         cur_e: dict[str, list[float]] = {}
         cur_d: dict[str, list[float]] = {}
+        # with both predictions on, a trip's arrival counts once it has an energy prediction too
+        arrival_only = self._uses("arrival") and not self._uses("energy")
         for o in self.obs.values():
-            if o.state == BusState.ON_TRIP and self.predicted_energy(o) is not None:
+            e = self.predicted_energy(o) if o.state == BusState.ON_TRIP else None
+            if o.state == BusState.ON_TRIP and (e is not None or arrival_only):
                 k = self.instance.timetable.index[o.trip_id]
-                cur_e.setdefault(self.line[k], []).append(self.predicted_energy(o) / max(self.planned_e[k], 1.0))
-                if o.predicted_arrival_s is not None and o.trip_id in self.trip_start:  # predictions on
+                if e is not None:
+                    cur_e.setdefault(self.line[k], []).append(e / max(self.planned_e[k], 1.0))
+                if self._uses("arrival") and o.predicted_arrival_s is not None and o.trip_id in self.trip_start:
                     cur_d.setdefault(self.line[k], []).append(
                         (o.predicted_arrival_s - self.trip_start[o.trip_id]) / self.planned_dur[k])
         out = []
@@ -182,11 +197,15 @@ class DynamicDispatcher(BaseDispatcher):
         SOC x capacity, and in SUMO the SOC falls 4-5 % more (:mod:`scheduler.history`)."""
         return self.soc_drop_sum_j / self.terminal_sum_j if self.terminal_sum_j > 0.0 else 1.0
 
+    def _uses(self, what: str) -> bool:
+        """Whether the re-plan takes the on-trip prediction ``what`` ("energy" or "arrival")."""
+        return self.cfg.use_predictions and self.cfg.on_trip_predictions in (what, "energy_and_arrival")
+
     def predicted_energy(self, o: BusObservation) -> float | None:
         """The on-trip prediction planned on, in SOC units (the ECP's value times
         :attr:`soc_per_terminal`): the P90 with ``plan_on = "p90"`` when there is one; None
-        without predictions."""
-        if not self.cfg.use_predictions:
+        without predictions (or with the arrival predictions only)."""
+        if not self._uses("energy"):
             return None
         p = o.predicted_trip_energy_j
         if self.cfg.plan_on == "p90" and o.predicted_trip_energy_p90_j is not None:
@@ -194,9 +213,10 @@ class DynamicDispatcher(BaseDispatcher):
         return None if p is None else p * self.soc_per_terminal
 
     def predicted_arrival(self, o: BusObservation, k: int, start_s: float, ratio_d: dict[str, float]) -> float:
-        """Arrival of a bus on trip ``k``: the on-line prediction, else (no predictions, or none
-        yet) its start plus the planned running time times the line's learned duration ratio."""
-        if self.cfg.use_predictions and o.predicted_arrival_s is not None:
+        """Arrival of a bus on trip ``k``: the on-line prediction, else (no predictions, the energy
+        predictions only, or none yet) its start plus the planned running time times the line's
+        learned duration ratio."""
+        if self._uses("arrival") and o.predicted_arrival_s is not None:
             return o.predicted_arrival_s
         glob = max(ratio_d.values()) if ratio_d else 1.0
         return start_s + self.planned_dur[k] * ratio_d.get(self.line[k], glob)

@@ -108,3 +108,43 @@ def test_a_bus_on_its_way_is_budgeted_in_soc_units_from_the_ecps_terminal_predic
     assert energy_kwh() == pytest.approx(0.6 * capacity_j / J_PER_KWH - 1.05 * 16.0, rel=1e-12)
     ratio_e, _ = d._ratios()  # the trip under way's ratio, in SOC units too, beats t0's 1.05
     assert ratio_e["L"] == pytest.approx(1.05 * 24.0 / 20.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("which", ["energy_and_arrival", "energy", "arrival"])
+def test_on_trip_predictions_keeps_one_prediction_and_takes_the_other_as_without(which):
+    """A bus half-way through t1 whose ECP says 10 kWh in all (far below the 20 kWh plan) and an
+    arrival at 6000 s (the plan says 5400 s): each switch keeps its own prediction and takes the
+    other one as the dispatcher without predictions does."""
+    trips = [("t0", 0.0, 1800.0, "A", "B", 20.0), ("t1", 3600.0, 5400.0, "A", "B", 20.0)]
+    on_trip = BusObservation("bus_000", 0.6, BusState.ON_TRIP, destination="B", trip_id="t1",
+                             predicted_trip_energy_j=10.0 * J_PER_KWH, energy_used_j=4.0 * J_PER_KWH,
+                             predicted_arrival_s=6000.0)
+
+    def state(cfg: DynamicConfig) -> tuple[float, float, dict]:
+        d = DynamicDispatcher(two_terminal_instance(trips, n_buses=2), None, cfg)
+        d.observe(3600.0, [on_trip])
+        ratio_e, ratio_d = d._ratios()
+        fs = d.fleet_state(3700.0, ratio_e, ratio_d)
+        k = d.bus_index["bus_000"]
+        return fs.energy_j[k] / J_PER_KWH, fs.ready_s[k] - d.instance.min_turnaround_s, ratio_d
+
+    with_e, with_arr, with_d = state(DynamicConfig())
+    without_e, without_arr, without_d = state(DynamicConfig(use_predictions=False))
+    e, arr, ratio_d = state(DynamicConfig(on_trip_predictions=which))
+    assert (with_arr, with_d["L"]) == (6000.0, pytest.approx(2400.0 / 1800.0))  # the prediction's
+    assert (without_arr, without_d) == (5400.0, {})  # the plan's, no learned ratio yet
+    full_kwh = 0.6 * DynamicDispatcher(two_terminal_instance(trips, n_buses=2)).instance.fleet.battery.capacity_j / J_PER_KWH
+    assert with_e == pytest.approx(full_kwh - (10.0 - 4.0), rel=1e-12)  # the ECP's 10 kWh less the 4 used
+    assert without_e == pytest.approx(full_kwh - (20.0 * 1.05 - 4.0), rel=1e-12)  # the plan's 20 x margin
+    assert e == (with_e if which != "arrival" else without_e)
+    assert (arr, ratio_d) == ((with_arr, with_d) if which != "energy" else (without_arr, without_d))
+    with pytest.raises(ValueError, match="on_trip_predictions"):
+        DynamicConfig(on_trip_predictions="both")
+
+
+def test_on_trip_predictions_is_a_scenario_key_left_out_of_run_ids_at_its_default():
+    sc = default_scenario()
+    assert "on_trip_predictions" not in sc.to_dict()["dynamic"]
+    assert sc.replace(**{"dynamic.on_trip_predictions": "energy"}).to_dict()["dynamic"]["on_trip_predictions"] == "energy"
+    with pytest.raises(InputError, match="on_trip_predictions"):
+        sc.replace(**{"dynamic.on_trip_predictions": "both"})
