@@ -24,10 +24,15 @@ never leave. Prints JSON: network, trips, buses planned and used, the simulated 
 step count and its own stepping time, the wall time of the whole run and of its phases
 (network build, instance and plan, SUMO day, writing outputs), peak resident memory of the
 process and of its finished children (``ru_maxrss``, MB), the size of the outputs and the
-machine's load average before and after.
+machine's load average before and after. After each mode's day, bare SUMO drives the same day
+again (:func:`run_bare`: the same inputs, and the same buses inserted at the same simulated times
+on the same routes, nothing read back), and ``ratio_to_bare_sumo`` is the SUMO day's wall time
+over bare SUMO's, both from SUMO's start to its close, measured in the same run
+(``--skip-bare`` leaves the replay out).
 
     python benchmarks/full_day.py [--frequency-scale 5] [--until HH:MM] [--mode static]
                                   [--max-fleet 400] [--out DIR] [--seed 1] [--traffic none]
+                                  [--skip-bare]
 """
 from __future__ import annotations
 
@@ -94,6 +99,62 @@ def sumo_clock(record: list):
         SumoSession.close = close
 
 
+@dataclasses.dataclass(frozen=True)
+class SessionRecord:
+    """One SUMO session as the day opened it: its inputs and every bus it was given."""
+    args: tuple
+    kwargs: dict
+    #: (simulated time [s], vehicle id, route id, depart position [m], arrival position [m], type)
+    buses: list = dataclasses.field(default_factory=list)
+
+
+@contextlib.contextmanager
+def sumo_inputs(record: list):
+    """Append a :class:`SessionRecord` for each SUMO session opened, with the buses added to it,
+    so that the same day can be driven by bare SUMO afterwards (:func:`run_bare`)."""
+    init, add_bus = SumoSession.__init__, SumoSession.add_bus
+
+    def recording_init(session, *args, **kwargs):
+        init(session, *args, **kwargs)
+        session._benchmark_record = SessionRecord(args, dict(kwargs))
+        record.append(session._benchmark_record)
+
+    def recording_add_bus(session, vehicle_id, route_id, *, depart_pos_m, arrival_pos_m, type_id="ebus",
+                          track=True):
+        add_bus(session, vehicle_id, route_id, depart_pos_m=depart_pos_m, arrival_pos_m=arrival_pos_m,
+                type_id=type_id, track=track)
+        rec = getattr(session, "_benchmark_record", None)
+        if rec is not None:
+            rec.buses.append((session.time_s, vehicle_id, route_id, depart_pos_m, arrival_pos_m, type_id))
+
+    SumoSession.__init__, SumoSession.add_bus = recording_init, recording_add_bus
+    try:
+        yield record
+    finally:
+        SumoSession.__init__, SumoSession.add_bus = init, add_bus
+
+
+def run_bare(rec: SessionRecord, end_s: float, log_file: Path) -> dict:
+    """Bare SUMO on the day's inputs (network, stops, routes, background demand, seed, span): the
+    same buses inserted at the same simulated times on the same routes, driven by SUMO alone
+    (nothing read back, no plant, ECP or dispatcher; the dwell at each stop is the route file's,
+    not the passengers' the engine sets). Wall time from SUMO's start to its close [s]."""
+    t0 = time.perf_counter()
+    kwargs = {**rec.kwargs, "log_file": log_file}
+    with SumoSession(*rec.args, **kwargs) as s:
+        k, steps = 0, 0
+        while s.time_s < end_s - 1e-9:
+            while k < len(rec.buses) and rec.buses[k][0] <= s.time_s + 1e-9:
+                _, vid, route, dep_m, arr_m, vtype = rec.buses[k]
+                s.add_bus(vid, route, depart_pos_m=dep_m, arrival_pos_m=arr_m, type_id=vtype, track=False)
+                k += 1
+            s.step_only()
+            steps += 1
+        own_s = s.sumo_wall_s
+    return {"bare_sumo_s": time.perf_counter() - t0, "bare_sumo_own_step_s": own_s,
+            "bare_sumo_steps": steps, "bare_buses_inserted": k}
+
+
 def peak_memory_mb() -> dict:
     """Peak resident set of this process and of its waited-for children [MB] (Linux: ru_maxrss in kB)."""
     self_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -155,6 +216,8 @@ def _args(argv):
                     help="keep the outputs here (default: a temporary directory, removed)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--traffic", default="none", help="background traffic level (default none)")
+    ap.add_argument("--skip-bare", action="store_true",
+                    help="leave out the bare-SUMO replay of each day (the baseline of ratio_to_bare_sumo)")
     return ap.parse_args(argv)
 
 
@@ -174,7 +237,7 @@ def run(args) -> dict:
     with contextlib.ExitStack() as stack:
         out = args.out or Path(stack.enter_context(tempfile.TemporaryDirectory())) / "out"
         preflight_output_dir(out, "--out")
-        report = _run_day(prep, modes, out, args.until)
+        report = _run_day(prep, modes, out, args.until, not args.skip_bare)
         report["output_mb"], report["largest_outputs_mb"] = tree_size_mb(out)
     tt = prep.instance.timetable
     report = {
@@ -195,16 +258,22 @@ def run(args) -> dict:
     return report
 
 
-def _run_day(prep: Prepared, modes, out: Path, until: str | None) -> dict:
-    """Run the modes' days in SUMO and write the main job's outputs into ``out``; the timings."""
-    per_mode, results, clock = {}, [], []
-    with staged_output(out) as stage, sumo_clock(clock):
+def _run_day(prep: Prepared, modes, out: Path, until: str | None, bare: bool = True) -> dict:
+    """Run the modes' days in SUMO (each followed by its bare-SUMO replay with ``bare``) and write
+    the main job's outputs into ``out``; the timings."""
+    per_mode, results, clock, sessions = {}, [], [], []
+    with staged_output(out) as stage, sumo_clock(clock), sumo_inputs(sessions):
         for mode in modes:
             t0 = time.perf_counter()
             r = run_mode(mode, prep, stage / "work" / mode)
             day_s = time.perf_counter() - t0
             end_s, sumo_s = clock[-1]
             per_mode[mode] = _mode_report(r, day_s, sumo_s, end_s, prep)
+            if bare:  # the day's own session is the last one opened; its route files are in the stage
+                b = run_bare(sessions[-1], end_s, stage / "work" / mode / "bare_sumo.log")
+                b["ratio_to_bare_sumo"] = round(day_s / max(b["bare_sumo_s"], 1e-9), 3)
+                b["bare_sumo_s"], b["bare_sumo_own_step_s"] = round(b["bare_sumo_s"], 2), round(b["bare_sumo_own_step_s"], 2)
+                per_mode[mode].update(b)
             results.append(r)
         t0 = time.perf_counter()
         record = {"scenario": prep.scenario.to_dict(), "seed": prep.wiring.day.seed, "until": until,

@@ -62,3 +62,7 @@ def test_a_tiny_real_day_reports_every_number(tmp_path, capsys):
     assert static["sumo_steps"] > 1800 and 0 < static["sumo_own_step_s"] < static["sumo_day_s"]
     assert report["peak_memory_mb"]["self"] > 100 and report["output_mb"] > 0
     assert (out / "summary.json").is_file() and (out / "trace_static.parquet").is_file()
+    # bare SUMO drove the same day: every bus the co-simulation inserted, over the same steps
+    assert static["bare_buses_inserted"] == 3 and static["bare_sumo_steps"] == static["sumo_steps"]
+    assert 0 < static["bare_sumo_own_step_s"] <= static["bare_sumo_s"]
+    assert static["ratio_to_bare_sumo"] == pytest.approx(static["sumo_day_s"] / static["bare_sumo_s"], rel=0.05, abs=0.01)
