@@ -186,7 +186,8 @@ _EXTERNAL_RULES: dict[type, dict[str, Rule]] = {
                     "min_energy_ratio": Rule(lo=0.0, hi=2.0, omit_default=True),
                     "hold_to_charge": Rule(omit_default=True),
                     "on_trip_predictions": Rule(choices=("energy_and_arrival", "energy", "arrival"),
-                                                omit_default=True)},
+                                                omit_default=True),
+                    "arrival_remaining_factor": Rule(lo=0.0, hi=2.0, lo_open=True, omit_default=True)},
     # strand came after stored runs: left out of run ids at its default (0, no risk term)
     ReplanWeights: {f.name: Rule(lo=0.0, omit_default=f.name == "strand") for f in dataclasses.fields(ReplanWeights)},
     # [planning] is StaticPlanConfig itself: every field is a key, the class checks the values;

@@ -62,6 +62,11 @@ class DynamicConfig:
     #: the line's learned ratio, as without predictions) or "arrival" (a bus's energy at arrival
     #: from its trip's estimate, as without predictions)
     on_trip_predictions: str = "energy_and_arrival"
+    #: where a bus on a trip has no arrival prediction taken: it arrives after this times its
+    #: remaining planned running time (the planned time times the line's learned ratio, less the
+    #: time driven). 1: as planned; below 1 an optimistic rule without any ECP, to ask whether the
+    #: paper mode's early arrivals (about half the running time) need an ECP at all (round 20)
+    arrival_remaining_factor: float = 1.0
     #: "fixed": a line's estimate is its ratio times ``energy_margin``; "spread": its ratio plus
     #: ``spread_z`` standard deviations of its completed trips' ratios (module docstring, step 1)
     margin_rule: str = "fixed"
@@ -87,6 +92,8 @@ class DynamicConfig:
         if self.on_trip_predictions not in ("energy_and_arrival", "energy", "arrival"):
             raise ValueError(f"DynamicConfig.on_trip_predictions: {self.on_trip_predictions!r} is not one of "
                              "'energy_and_arrival', 'energy', 'arrival'")
+        if not 0.0 < self.arrival_remaining_factor <= 2.0:
+            raise ValueError(f"DynamicConfig.arrival_remaining_factor: {self.arrival_remaining_factor} is not in (0, 2]")
 
 
 class DynamicDispatcher(BaseDispatcher):
@@ -212,14 +219,17 @@ class DynamicDispatcher(BaseDispatcher):
             p = o.predicted_trip_energy_p90_j
         return None if p is None else p * self.soc_per_terminal
 
-    def predicted_arrival(self, o: BusObservation, k: int, start_s: float, ratio_d: dict[str, float]) -> float:
+    def predicted_arrival(self, o: BusObservation, k: int, start_s: float, ratio_d: dict[str, float],
+                          now_s: float) -> float:
         """Arrival of a bus on trip ``k``: the on-line prediction, else (no predictions, the energy
         predictions only, or none yet) its start plus the planned running time times the line's
-        learned duration ratio."""
+        learned duration ratio, the part still ahead scaled by ``arrival_remaining_factor``."""
         if self._uses("arrival") and o.predicted_arrival_s is not None:
             return o.predicted_arrival_s
         glob = max(ratio_d.values()) if ratio_d else 1.0
-        return start_s + self.planned_dur[k] * ratio_d.get(self.line[k], glob)
+        planned_s = start_s + self.planned_dur[k] * ratio_d.get(self.line[k], glob)
+        f = self.cfg.arrival_remaining_factor
+        return planned_s if f == 1.0 else now_s + f * max(planned_s - now_s, 0.0)  # 1: the same bits
 
     def energy_estimate(self, k: int, ratio_e: dict[str, float]) -> float:
         """The battery energy trip ``k`` is planned on [J]: the planned energy times the line's
@@ -270,7 +280,7 @@ class DynamicDispatcher(BaseDispatcher):
                 # energy_used_j is terminal energy, like the ECP's prediction: both in SOC units here
                 energy[k] -= max(pred - (o.energy_used_j or 0.0) * self.soc_per_terminal, 0.0)
                 start = self.trip_start.get(o.trip_id, now_s)
-                arr = self.predicted_arrival(o, t, start, ratio_d or {})
+                arr = self.predicted_arrival(o, t, start, ratio_d or {}, now_s)
                 ready[k] = max(arr, now_s) + self.instance.min_turnaround_s
             else:
                 t0, t1, to = self.dh_eta.get(b, (now_s, now_s, o.destination or self.instance.fleet.depot))

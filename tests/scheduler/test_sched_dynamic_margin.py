@@ -148,3 +148,30 @@ def test_on_trip_predictions_is_a_scenario_key_left_out_of_run_ids_at_its_defaul
     assert sc.replace(**{"dynamic.on_trip_predictions": "energy"}).to_dict()["dynamic"]["on_trip_predictions"] == "energy"
     with pytest.raises(InputError, match="on_trip_predictions"):
         sc.replace(**{"dynamic.on_trip_predictions": "both"})
+
+
+def test_arrival_remaining_factor_scales_the_remaining_planned_time_where_no_arrival_is_predicted():
+    """t1 started at 3600 s with 1800 s planned: at 3700 s its bus is taken to arrive at 5400 s;
+    with the factor 0.5 after half of the 1700 s still planned; a predicted arrival is kept."""
+    trips = [("t0", 0.0, 1800.0, "A", "B", 20.0), ("t1", 3600.0, 5400.0, "A", "B", 20.0)]
+    on_trip = BusObservation("bus_000", 0.6, BusState.ON_TRIP, destination="B", trip_id="t1",
+                             predicted_trip_energy_j=10.0 * J_PER_KWH, energy_used_j=4.0 * J_PER_KWH,
+                             predicted_arrival_s=6000.0)
+
+    def arrival_s(cfg: DynamicConfig) -> float:
+        d = DynamicDispatcher(two_terminal_instance(trips, n_buses=2), None, cfg)
+        d.observe(3600.0, [on_trip])
+        ratio_e, ratio_d = d._ratios()
+        return d.fleet_state(3700.0, ratio_e, ratio_d).ready_s[d.bus_index["bus_000"]] - d.instance.min_turnaround_s
+
+    assert arrival_s(DynamicConfig(use_predictions=False)) == 5400.0
+    assert arrival_s(DynamicConfig(use_predictions=False, arrival_remaining_factor=0.5)) == 3700.0 + 0.5 * 1700.0
+    assert arrival_s(DynamicConfig(on_trip_predictions="energy", arrival_remaining_factor=0.25)) == 3700.0 + 0.25 * 1700.0
+    assert arrival_s(DynamicConfig(arrival_remaining_factor=0.5)) == 6000.0  # the prediction is taken
+    for bad in (0.0, 2.5):
+        with pytest.raises(ValueError, match="arrival_remaining_factor"):
+            DynamicConfig(arrival_remaining_factor=bad)
+    sc = default_scenario()
+    assert "arrival_remaining_factor" not in sc.to_dict()["dynamic"]
+    with pytest.raises(InputError, match="arrival_remaining_factor"):
+        sc.replace(**{"dynamic.arrival_remaining_factor": -1.0})
