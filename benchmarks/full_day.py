@@ -27,8 +27,8 @@ process and of its finished children (``ru_maxrss``, MB), the size of the output
 machine's load average before and after. After each mode's day, bare SUMO drives the same day
 again (:func:`run_bare`: the same inputs, and the same buses inserted at the same simulated times
 on the same routes, nothing read back), and ``ratio_to_bare_sumo`` is the SUMO day's wall time
-over bare SUMO's, both from SUMO's start to its close, measured in the same run
-(``--skip-bare`` leaves the replay out).
+over bare SUMO's, both from SUMO's start to its close, measured in the same run, beside the
+mean number of vehicles each had in SUMO after a step (``--skip-bare`` leaves the replay out).
 
     python benchmarks/full_day.py [--frequency-scale 5] [--until HH:MM] [--mode static]
                                   [--max-fleet 400] [--out DIR] [--seed 1] [--traffic none]
@@ -106,13 +106,15 @@ class SessionRecord:
     kwargs: dict
     #: (simulated time [s], vehicle id, route id, depart position [m], arrival position [m], type)
     buses: list = dataclasses.field(default_factory=list)
+    #: vehicles in SUMO after each step (the load SUMO stepped, to compare with the bare replay's)
+    vehicles: list = dataclasses.field(default_factory=list)
 
 
 @contextlib.contextmanager
 def sumo_inputs(record: list):
     """Append a :class:`SessionRecord` for each SUMO session opened, with the buses added to it,
     so that the same day can be driven by bare SUMO afterwards (:func:`run_bare`)."""
-    init, add_bus = SumoSession.__init__, SumoSession.add_bus
+    init, add_bus, step = SumoSession.__init__, SumoSession.add_bus, SumoSession.step
 
     def recording_init(session, *args, **kwargs):
         init(session, *args, **kwargs)
@@ -127,11 +129,18 @@ def sumo_inputs(record: list):
         if rec is not None:
             rec.buses.append((session.time_s, vehicle_id, route_id, depart_pos_m, arrival_pos_m, type_id))
 
-    SumoSession.__init__, SumoSession.add_bus = recording_init, recording_add_bus
+    def counting_step(session):
+        out = step(session)
+        rec = getattr(session, "_benchmark_record", None)
+        if rec is not None:
+            rec.vehicles.append(session.vehicle_count())
+        return out
+
+    SumoSession.__init__, SumoSession.add_bus, SumoSession.step = recording_init, recording_add_bus, counting_step
     try:
         yield record
     finally:
-        SumoSession.__init__, SumoSession.add_bus = init, add_bus
+        SumoSession.__init__, SumoSession.add_bus, SumoSession.step = init, add_bus, step
 
 
 def run_bare(rec: SessionRecord, end_s: float, log_file: Path) -> dict:
@@ -142,7 +151,7 @@ def run_bare(rec: SessionRecord, end_s: float, log_file: Path) -> dict:
     t0 = time.perf_counter()
     kwargs = {**rec.kwargs, "log_file": log_file}
     with SumoSession(*rec.args, **kwargs) as s:
-        k, steps = 0, 0
+        k, steps, vehicles = 0, 0, 0
         while s.time_s < end_s - 1e-9:
             while k < len(rec.buses) and rec.buses[k][0] <= s.time_s + 1e-9:
                 _, vid, route, dep_m, arr_m, vtype = rec.buses[k]
@@ -150,9 +159,12 @@ def run_bare(rec: SessionRecord, end_s: float, log_file: Path) -> dict:
                 k += 1
             s.step_only()
             steps += 1
+            vehicles += s.vehicle_count()
         own_s = s.sumo_wall_s
     return {"bare_sumo_s": time.perf_counter() - t0, "bare_sumo_own_step_s": own_s,
-            "bare_sumo_steps": steps, "bare_buses_inserted": k}
+            "bare_sumo_steps": steps, "bare_buses_inserted": k,
+            "bare_sumo_vehicles_mean": round(vehicles / max(steps, 1), 1),
+            "sumo_vehicles_mean": round(sum(rec.vehicles) / max(len(rec.vehicles), 1), 1)}
 
 
 def peak_memory_mb() -> dict:

@@ -65,4 +65,5 @@ def test_a_tiny_real_day_reports_every_number(tmp_path, capsys):
     # bare SUMO drove the same day: every bus the co-simulation inserted, over the same steps
     assert static["bare_buses_inserted"] == 3 and static["bare_sumo_steps"] == static["sumo_steps"]
     assert 0 < static["bare_sumo_own_step_s"] <= static["bare_sumo_s"]
+    assert 0 < static["bare_sumo_vehicles_mean"] <= 3 and 0 < static["sumo_vehicles_mean"] <= 3
     assert static["ratio_to_bare_sumo"] == pytest.approx(static["sumo_day_s"] / static["bare_sumo_s"], rel=0.05, abs=0.01)
