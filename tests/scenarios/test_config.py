@@ -107,7 +107,8 @@ def test_planning_table_is_the_static_plan_config(tmp_path):
 def test_dynamic_table_maps_every_field(tmp_path):
     values = {f.name: (7 if f.name != "weights" else None) for f in dataclasses.fields(DynamicConfig)}
     values.update(energy_margin=1.2, buffer_soc=0.05, ema_alpha=0.5, plan_on="p90", use_predictions=False,
-                  margin_rule="spread", spread_z=2.0, energy_cv=0.2, min_energy_ratio=1.0, hold_to_charge=True)
+                  margin_rule="spread", spread_z=2.0, energy_cv=0.2, min_energy_ratio=1.0, hold_to_charge=True,
+                  on_trip_predictions="arrival", arrival_remaining_factor=0.5)
     del values["weights"]
     body = "\n".join(f"{k} = {v!r}" if isinstance(v, str) else f"{k} = {str(v).lower()}"
                      if isinstance(v, bool) else f"{k} = {float(v)}" for k, v in values.items())
