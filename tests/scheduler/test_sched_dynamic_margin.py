@@ -133,7 +133,7 @@ def test_on_trip_predictions_keeps_one_prediction_and_takes_the_other_as_without
     e, arr, ratio_d = state(DynamicConfig(on_trip_predictions=which))
     assert (with_arr, with_d["L"]) == (6000.0, pytest.approx(2400.0 / 1800.0))  # the prediction's
     assert (without_arr, without_d) == (5400.0, {})  # the plan's, no learned ratio yet
-    full_kwh = 0.6 * DynamicDispatcher(two_terminal_instance(trips, n_buses=2)).instance.fleet.battery.capacity_j / J_PER_KWH
+    full_kwh = 0.6 * two_terminal_instance(trips, n_buses=2).fleet.battery.capacity_j / J_PER_KWH
     assert with_e == pytest.approx(full_kwh - (10.0 - 4.0), rel=1e-12)  # the ECP's 10 kWh less the 4 used
     assert without_e == pytest.approx(full_kwh - (20.0 * 1.05 - 4.0), rel=1e-12)  # the plan's 20 x margin
     assert e == (with_e if which != "arrival" else without_e)
