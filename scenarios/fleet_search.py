@@ -1,7 +1,8 @@
 """The smallest reliable fleet per policy in SUMO: an adaptive search over ``fleet.buses``.
 
     python -m scenarios.fleet_search SWEEP.toml [SWEEP.toml ...] [--start-buses B]
-        [--max-extra K] [--confirm-below K] [--traffic LEVEL ...] [--seeds SEED ...] [--workers N]
+        [--max-extra K] [--confirm-below K] [--max-late-3min N] [--traffic LEVEL ...] [--seeds SEED ...]
+        [--workers N]
         [--scheduler tcp://HOST:PORT] [--reuse DIR ...] [--out DIR]
 
 Each sweep file (the format of :mod:`scenarios.sweep`, without ``"fleet.buses"`` in its grid or
@@ -26,6 +27,12 @@ reliable one among them becomes the new smallest and the check goes on below it.
 single unreliable fleet between reliable ones (a bus stranded by chance at one fleet) no longer
 ends the walk, for about one run more per walk (a walk that is not reliable up to its top fleet
 stays not reached: the fleets below its start are not tried).
+
+``--max-late-3min N`` bounds the lateness too: a day is reliable only when, besides, at most N
+of its departures left more than 3 min late. Without it a dispatcher that holds a trip rather
+than cancel it (``dynamic.hold_to_charge``) can turn cancellations into late departures and walk
+below a fleet that is as reliable in an operator's terms (docs/fair.md round 21). The bound is
+a column of ``fleets.csv`` (``max_late_3min``, empty when none) and the plot's title.
 
 Runs are ordinary sweep runs: ``<out>/<sweep name>/runs/<run_id>.parquet`` with the run ids a
 sweep with ``"fleet.buses"`` as its last grid axis would give them, so a restarted search
@@ -76,15 +83,17 @@ _AXES = ("traffic", "dynamic.use_predictions")
 DEFAULT_OUT = Path("out/fleet_search")
 
 
-def reliable(summary: dict) -> bool:
-    """A day is reliable when no trip was cancelled and no bus stranded (issue 12's definition).
+def reliable(summary: dict, max_late_3min: int | None = None) -> bool:
+    """A day is reliable when no trip was cancelled and no bus stranded (issue 12's definition),
+    and, with ``max_late_3min`` = N, at most N departures left more than 3 min late.
 
     A trip that started but was not served for another reason is not held against the day: in
     the SUMO studies every such trip was one SUMO teleported (a bus stuck for longer than
     SUMO's time-to-teleport), a simulator artefact that repeats on the same trip at every fleet
     of a seed; ``fleets.csv`` counts them at the smallest fleet (``not_served_at_smallest``).
     """
-    return summary["trips_cancelled"] == 0 and summary["stranded_buses"] == 0
+    punctual = max_late_3min is None or summary["late_departures_3min"] <= max_late_3min
+    return summary["trips_cancelled"] == 0 and summary["stranded_buses"] == 0 and punctual
 
 
 def next_fleet(known: dict[int, bool], start: int, lowest: int, highest: int,
@@ -151,12 +160,14 @@ class Chain:
     lowest: int
     highest: int
     confirm_below: int = 1             # see next_fleet
+    max_late_3min: int | None = None   # see reliable
     results: dict[int, list[dict]] = field(default_factory=dict)   # fleet.buses -> summaries
     files: dict[int, Path] = field(default_factory=dict)           # fleet.buses -> its run file
     failed: str | None = None
 
     def known(self, mode: str) -> dict[int, bool]:
-        return {b: reliable(next(s for s in ss if s["mode"] == mode)) for b, ss in self.results.items()}
+        return {b: reliable(next(s for s in ss if s["mode"] == mode), self.max_late_3min)
+                for b, ss in self.results.items()}
 
     def walk(self, mode: str) -> tuple[int | None, bool]:
         return next_fleet(self.known(mode), self.start, self.lowest, self.highest, self.confirm_below)
@@ -182,7 +193,7 @@ class Chain:
 
 
 def chains_of(sweep, start: int | None, max_extra: int, lowest: int = 1,
-              confirm_below: int = 1) -> list[Chain]:
+              confirm_below: int = 1, max_late_3min: int | None = None) -> list[Chain]:
     """A chain per run of ``sweep``; ``start`` defaults to the scenario's ``fleet.buses``."""
     src = sweep.source
     for key in (FLEET_KEY,):
@@ -197,7 +208,7 @@ def chains_of(sweep, start: int | None, max_extra: int, lowest: int = 1,
         b0 = int(run.scenario["fleet"]["buses"]) if start is None else start
         if b0 < lowest:
             raise InputError(f"--start-buses: expected an integer >= {lowest}, got {b0}")
-        chains.append(Chain(sweep, run, b0, lowest, b0 + max_extra, confirm_below))
+        chains.append(Chain(sweep, run, b0, lowest, b0 + max_extra, confirm_below, max_late_3min=max_late_3min))
     return chains
 
 
@@ -282,7 +293,8 @@ def run_search(chains: list[Chain], root: Path, workers: int = 1, scheduler: str
                 chain.files[b] = out / "runs" / f"{spec.run_id}.parquet"
                 counts["runs"] += 1
                 verdicts = ", ".join(f"{policy_of(s['mode'], spec.scenario, chain.sweep)} "
-                                     f"{'reliable' if reliable(s) else 'not'}" for s in res["summaries"])
+                                     f"{'reliable' if reliable(s, chain.max_late_3min) else 'not'}"
+                                     for s in res["summaries"])
                 log(f"{spec.run_id}: {b} + {chain.spares} buses: {verdicts} ({res['wall_s']:.0f} s)")
             else:
                 _write(lambda: write_failure(out, chain.sweep, spec, res["error"], res["traceback"],
@@ -323,7 +335,7 @@ def fleets_table(chains: list[Chain]) -> pd.DataFrame:
             rows.append(dict(
                 policy=policy_of(mode, ch.base.scenario, ch.sweep), traffic=ch.base.scenario["meta"]["traffic"],
                 seed=ch.base.seed, start_fleet=ch.start + ch.spares, top_fleet=ch.highest + ch.spares,
-                confirm_below=ch.confirm_below,
+                confirm_below=ch.confirm_below, max_late_3min=ch.max_late_3min,
                 search=search, smallest_fleet=float("nan") if smallest is None else smallest + ch.spares,
                 fleets_run=" ".join(str(b + ch.spares) for b in sorted(ch.results)),
                 late_3min_at_smallest=at.get("late_departures_3min", float("nan")),
@@ -376,7 +388,8 @@ def _censored(search: str, smallest: float, top: float) -> float | None:
 def blocking_trips(chains: list[Chain], fleets: pd.DataFrame) -> pd.DataFrame:
     """The trips that kept each policy's search from ending: for every chain and policy whose
     smallest reliable fleet was not found, the trips cancelled or stranded on the largest fleet
-    it ran (one row each, with the SOC it departed at and its planned energy)."""
+    it ran (one row each, with the SOC it departed at and its planned energy); with a lateness
+    bound (``--max-late-3min``) also the departures more than 3 min late there (status ``late``)."""
     rows = []
     for ch, (_, f) in zip([c for c in chains for _ in c.sweep.modes], fleets.iterrows()):
         if f["search"] == "found" or not ch.files:
@@ -384,7 +397,12 @@ def blocking_trips(chains: list[Chain], fleets: pd.DataFrame) -> pd.DataFrame:
         top = max(ch.files)
         _, trips = read_run(ch.files[top])
         mode = next(m for m in ch.sweep.modes if policy_of(m, ch.base.scenario, ch.sweep) == f["policy"])
-        bad = trips[(trips["mode"] == mode) & trips["status"].isin(["cancelled", "stranded"])]
+        bad = trips["status"].isin(["cancelled", "stranded"])
+        if ch.max_late_3min is not None:
+            late = (trips["status"] == "served") & (trips["departure_delay_s"] > 180.0)
+            trips = trips.assign(status=trips["status"].where(~late, "late"))
+            bad |= late
+        bad = trips[(trips["mode"] == mode) & bad]
         for t in bad.itertuples():
             rows.append(dict(policy=f["policy"], traffic=f["traffic"], seed=f["seed"], fleet=top + ch.spares,
                              trip_id=t.trip_id, line_id=t.line_id, status=t.status,
@@ -438,7 +456,7 @@ def plot_fleets(fleets: pd.DataFrame, path: Path) -> list[str]:
         ax.axhline(top + 0.5, color="0.6", lw=0.8, ls="--")
         ax.set_xlabel("seed")
         ax.set_ylabel("smallest reliable fleet [buses, spares included]")
-        ax.set_title(f"{level} traffic: no trip cancelled, no bus stranded", fontsize=10)
+        ax.set_title(f"{level} traffic: no trip cancelled, no bus stranded{_late_rule(f)}", fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)  # off the data
     fig.tight_layout()
@@ -447,6 +465,14 @@ def plot_fleets(fleets: pd.DataFrame, path: Path) -> list[str]:
     labels = [t.get_text() for ax in axs.flat for t in ax.get_legend().get_texts()]
     plt.close(fig)
     return labels
+
+
+def _late_rule(fleets: pd.DataFrame) -> str:
+    """The lateness bound of a level's searches for the plot's title ('' when none)."""
+    bounds = fleets["max_late_3min"].dropna().unique() if "max_late_3min" in fleets else []
+    if len(bounds) == 0:
+        return ""
+    return ", at most " + " / ".join(f"{int(b)}" for b in sorted(bounds)) + " departures > 3 min late"
 
 
 def write_tables(fleets: pd.DataFrame, root: Path, blocking: pd.DataFrame | None = None) -> pd.DataFrame:
@@ -494,6 +520,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--confirm-below", type=int, default=1, metavar="K",
                     help="a walk ends only when the K fleets below its smallest reliable fleet were "
                          "run and unreliable (1: the plain walk)")
+    ap.add_argument("--max-late-3min", type=int, default=None, metavar="N",
+                    help="a reliable day also has at most N departures more than 3 min late "
+                         "(default: lateness not counted)")
     add_cluster_arguments(ap)
     ap.add_argument("--traffic", nargs="+", default=None, metavar="LEVEL",
                     help="only the chains of these traffic levels (default: every level of the files)")
@@ -528,6 +557,8 @@ def main(argv=None) -> int:
             raise InputError(f"--max-extra: expected an integer >= 0, got {args.max_extra}")
         if args.confirm_below < 1:
             raise InputError(f"--confirm-below: expected an integer >= 1, got {args.confirm_below}")
+        if args.max_late_3min is not None and args.max_late_3min < 0:
+            raise InputError(f"--max-late-3min: expected an integer >= 0, got {args.max_late_3min}")
         sweeps = [load_sweep(f) for f in args.files]
         names = [s.name for s in sweeps]
         if len(set(names)) != len(names):
@@ -538,7 +569,8 @@ def main(argv=None) -> int:
                 raise InputError(f"--reuse: {d}: not a sweep directory (no runs/ in it)")
         # seed by seed across the files: a cut-short search has every policy of its seeds
         chains = sorted((c for s in sweeps for c in chains_of(s, args.start_buses, args.max_extra,
-                                                                 confirm_below=args.confirm_below)),
+                                                                 confirm_below=args.confirm_below,
+                                                                 max_late_3min=args.max_late_3min)),
                         key=lambda c: c.base.seed)
         chains = _only(chains, "--traffic", args.traffic, lambda c: c.base.scenario["meta"]["traffic"])
         chains = _only(chains, "--seeds", args.seeds, lambda c: c.base.seed)

@@ -14,7 +14,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from scenarios.fleet_search import chains_of, fleet_comparison, fleets_table, main, next_fleet, plot_fleets
+from scenarios.fleet_search import (chains_of, fleet_comparison, fleets_table, main, next_fleet, plot_fleets,
+                                    reliable)
 from scenarios.sweep import load_sweep, read_results
 
 DAY = """
@@ -109,9 +110,9 @@ def test_the_walk_by_hand():
     assert next_fleet({12: False, 13: False}, 12, 1, 13) == (None, True)   # not reached
 
 
-def _day(served: int, cancelled: int = 0, stranded: int = 0) -> dict:
+def _day(served: int, cancelled: int = 0, stranded: int = 0, late: int = 0) -> dict:
     return dict(mode="static", trips_planned=4, trips_served=served, trips_cancelled=cancelled,
-                stranded_buses=stranded, late_departures_3min=0, net_charging_cost_eur=10.0)
+                stranded_buses=stranded, late_departures_3min=late, net_charging_cost_eur=10.0)
 
 
 def test_the_table_tells_found_not_reached_and_unfinished(tmp_path):
@@ -136,6 +137,22 @@ def test_a_trip_sumo_did_not_let_finish_is_counted_not_held_against_the_day(tmp_
     assert t["not_served_at_smallest"].iloc[0] == 1
     ch.results = {3: [_day(4, stranded=1)], 4: [_day(3, stranded=1)]}
     assert fleets_table([ch])["search"].iloc[0] == "not reached"
+
+
+def test_a_lateness_bound_walks_past_the_late_fleets(tmp_path):
+    # a dispatcher that holds trips instead of cancelling them: reliable by the plain rule at 2,
+    # but 3 and 1 departures more than 3 min late at 2 and 3 buses
+    days = {1: [_day(3, cancelled=1)], 2: [_day(4, late=3)], 3: [_day(4, late=1)], 4: [_day(4)]}
+    sweep = load_sweep(_file(tmp_path, "day"))
+    rows = []
+    for bound in (None, 3, 1, 0):
+        ch = chains_of(sweep, 2, 2, max_late_3min=bound)[0]
+        ch.results = dict(days)
+        rows.append(fleets_table([ch]).iloc[0])
+    assert [r.smallest_fleet for r in rows] == [2, 2, 3, 4]
+    assert [r.late_3min_at_smallest for r in rows] == [3, 3, 1, 0]
+    assert pd.isna(rows[0].max_late_3min) and rows[3].max_late_3min == 0
+    assert reliable(_day(4, late=2), 2) and not reliable(_day(4, late=3), 2) and reliable(_day(4, late=9))
 
 
 def test_the_comparison_keeps_the_seeds_a_policy_never_made():
@@ -196,6 +213,11 @@ def test_a_bad_policy_name_is_bad_input(tmp_path, capsys, policy, modes, problem
 def test_confirm_below_must_be_positive(tmp_path, capsys):
     assert main([str(_file(tmp_path, "day")), "--confirm-below", "0", "--out", str(tmp_path / "o")]) == 2
     assert capsys.readouterr().err.strip() == "error: --confirm-below: expected an integer >= 1, got 0"
+
+
+def test_a_negative_lateness_bound_is_bad_input(tmp_path, capsys):
+    assert main([str(_file(tmp_path, "day")), "--max-late-3min", "-1", "--out", str(tmp_path / "o")]) == 2
+    assert capsys.readouterr().err.strip() == "error: --max-late-3min: expected an integer >= 0, got -1"
 
 
 def test_reuse_must_be_a_sweep_directory(tmp_path, capsys):
@@ -364,3 +386,21 @@ def test_an_ablation_file_changes_only_what_it_says(stem, base, changed):
         assert new.seeds == old.seeds
     else:
         assert new.seeds == tuple(range(11, 21)) and old.seeds == tuple(range(1, 11))
+
+
+@pytest.mark.sumo
+def test_a_lateness_bound_reaches_the_tables_and_the_trips_in_the_way(searched, tmp_path, capsys):
+    day, out = searched
+    o = tmp_path / "o"
+    assert main([str(day), "--start-buses", "3", "--max-extra", "0", "--max-late-3min", "0",
+                 "--reuse", str(out / "day"), "--out", str(o)]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["runs"] == 0
+    row = pd.read_csv(o / "fleets.csv").iloc[0]
+    assert row.search == "not reached" and row.max_late_3min == 0
+    _, trips, _ = read_results(out / "day")
+    three = trips[trips["run_id"].str.startswith("traffic-light_buses-3_")]
+    late = (three["status"] == "served") & (three["departure_delay_s"] > 180.0)
+    lost = three["status"].isin(["cancelled", "stranded"]) | late
+    blocking = pd.read_csv(o / "blocking_trips.csv")
+    assert sorted(blocking["trip_id"]) == sorted(three.loc[lost, "trip_id"])
+    assert (blocking["status"] == "late").sum() == late.sum()
