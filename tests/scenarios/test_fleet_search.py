@@ -378,7 +378,9 @@ def test_an_ablation_file_changes_only_what_it_says(stem, base, changed):
     (the paper's there), the held-out walks from theirs only in the seeds (11-20 against 1-10)."""
     sweeps = Path(__file__).resolve().parents[2] / "scenarios" / "sweeps"
     new, old = load_sweep(sweeps / f"{stem}.toml"), load_sweep(sweeps / f"{base}.toml")
-    a, b = new.runs[0].scenario, old.runs[0].scenario
+    level = dict(new.runs[0].point)["traffic"]   # the base file may run more levels
+    a = new.runs[0].scenario
+    b = next(r.scenario for r in old.runs if dict(r.point)["traffic"] == level)
     meta = {k for k in a["meta"] if a["meta"][k] != b["meta"][k]} - {"seed"}
     assert meta == changed and {k for k in a if k != "meta" and a[k] != b[k]} == set()
     if changed:
