@@ -29,6 +29,7 @@ At departure the bus is checked again against the latest prediction and vetoed i
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -121,6 +122,7 @@ class DynamicDispatcher(BaseDispatcher):
         for c in instance.chargers:
             rate[dh.idx(c.location)] = c.power_w * c.efficiency
         self.rate_at = rate
+        self._released: tuple[float, set[str]] = (math.nan, set())   # (step, buses told to unplug for a hold)
         self.cap_soc = min([instance.fleet.battery.soc_max] + [c.cv_threshold_soc for c in instance.chargers])
         self.ema_e: dict[str, float] = {}
         self.ema_d: dict[str, float] = {}
@@ -371,10 +373,15 @@ class DynamicDispatcher(BaseDispatcher):
         cmds = self._start_charging(bus, o, charger_id, smax, why)
         if cmds or o.state == BusState.CHARGING:
             return cmds
+        # the observations are the step's start: a bus already told to give its plug up in this
+        # step still shows as charging, and must not be stopped again for a second held trip
+        released = self._released[1] if self._released[0] == self.now_s else set()
         idle = [x for b, x in self.obs.items() if b != bus and x.state == BusState.CHARGING
-                and not x.auto_charging and x.charger_id == charger_id and not self.queue.get(b)]
+                and not x.auto_charging and x.charger_id == charger_id and not self.queue.get(b)
+                and b not in released]
         if idle:
             other = max(idle, key=lambda x: (x.soc, x.bus_id))
+            self._released = (self.now_s, released | {other.bus_id})
             self._plugs_used[charger_id] -= 1
             return [StopCharging(other.bus_id, f"plug to {bus}, held for {trip.trip_id}")] + \
                 self._start_charging(bus, o, charger_id, smax, why)

@@ -86,6 +86,27 @@ def test_a_held_trip_takes_the_plug_from_a_bus_charging_without_work():
         next(c for c in cmds if isinstance(c, StartCharging)))  # the plug is freed first
 
 
+def test_two_held_trips_take_one_plug_once():
+    """Two buses held at one plug in the same step: the plug is taken from the bus charging
+    without work once and given to one of them; the other is handed to the re-plan. (Before, each
+    held bus stopped the same bus again and asked for the plug: the ledger refused the second
+    start, 18 and 24 refusals on round 20's hold walks.)"""
+    trips = [("t0", 600.0, 2400.0, "A", "B", 20.0), ("t1", 600.0, 2400.0, "A", "B", 20.0),
+             ("t2", 9000.0, 10800.0, "A", "B", 20.0)]
+    inst = two_terminal_instance(trips, n_buses=3, depot_time_s=0.0, chargers=(Charger("cA", "A", RATE_W),))
+    d = DynamicDispatcher(inst, None, DynamicConfig(hold_to_charge=True))
+    short = [BusObservation(b, soc, BusState.IDLE, location="A") for b, soc in (("bus_000", 0.19), ("bus_001", 0.18))]
+    full = BusObservation("bus_002", 0.70, BusState.CHARGING, location="A", charger_id="cA",
+                          last_trip_id="t_earlier", last_trip_arrival_s=590.0)
+    d.observe(600.0, [*short, full])
+    d.queue.update(bus_000=["t0"], bus_001=["t1"], bus_002=[])  # both trips held by their buses
+    d.last_replan, d.force = 600.0, False                          # no re-plan in this step
+    cmds = d.control(600.0)
+    assert [c.bus_id for c in cmds if isinstance(c, StopCharging)] == ["bus_002"]
+    assert [c.bus_id for c in cmds if isinstance(c, StartCharging)] == ["bus_001"]  # the lower SOC first
+    assert d.force  # bus_000 found no plug: the re-plan looks for another bus
+
+
 def test_the_hold_key_is_a_scenario_key_left_out_of_run_ids_at_its_default():
     sc = default_scenario()
     assert "hold_to_charge" not in sc.to_dict()["dynamic"]
