@@ -1,7 +1,7 @@
 """Re-read stored fleet-search walks with a stricter end rule, without running them again.
 
     python -m scenarios.fleet_reread RUNS.csv [RUNS.csv ...] --start-fleet F --top-fleet T
-        [--confirm-below K] [--spares S] [--out OUT.csv]
+        [--confirm-below K] [--max-late-3min N] [--spares S] [--out OUT.csv]
 
 A runs table has one row per (policy, seed, fleet) day a search ran, with the columns
 ``policy``, ``seed``, ``fleet_total`` (buses including the spares) and ``reliable`` (or
@@ -14,6 +14,10 @@ run next; then, per group, each policy's confirmed walks against ``static``'s se
 (fewer, as many, more buses, undecided while a walk needs a run; sign test). Running the needed fleets (``python -m scenarios.fleet_search FILE --seeds S
 --start-buses B --max-extra 0``) and adding their rows answers them; a walk may need more than
 one such round.
+
+With ``--max-late-3min N`` a day is reliable only when, besides, at most N of its departures
+left more than 3 min late (as the search's option): ``reliable`` is then decided from
+``trips_cancelled``, ``stranded_buses`` and ``late_departures_3min``, which the tables must have.
 
 Fleets are ``fleet_total`` in and out; ``--start-fleet`` and ``--top-fleet`` count the spares
 too (the round-10 walks: 13 and 16 with one spare).
@@ -83,8 +87,12 @@ def comparison(table: pd.DataFrame, against: str = "static") -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
-def read_runs(paths: list[Path]) -> pd.DataFrame:
-    """The runs tables, checked: the needed columns, one row per walk and fleet."""
+_LATE_NEEDED = ("trips_cancelled", "stranded_buses", "late_departures_3min")
+
+
+def read_runs(paths: list[Path], max_late_3min: int | None = None) -> pd.DataFrame:
+    """The runs tables, checked: the needed columns, one row per walk and fleet; with
+    ``max_late_3min`` the verdict is decided again with that lateness bound."""
     frames = []
     for path in paths:
         if not path.is_file():
@@ -93,7 +101,14 @@ def read_runs(paths: list[Path]) -> pd.DataFrame:
             df = pd.read_csv(path)
         except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
             raise InputError(f"{path}: not a CSV table ({str(exc).splitlines()[0]})") from exc
-        if "reliable" not in df.columns and {"trips_cancelled", "stranded_buses"} <= set(df.columns):
+        if max_late_3min is not None:
+            lacking = [c for c in _LATE_NEEDED if c not in df.columns]
+            if lacking:
+                raise InputError(f"{path}: no column {lacking[0]!r} (--max-late-3min decides from "
+                                 f"{', '.join(_LATE_NEEDED)})")
+            df = df.assign(reliable=[reliable(r, max_late_3min) for r in df[list(_LATE_NEEDED)]
+                                     .to_dict("records")])
+        elif "reliable" not in df.columns and {"trips_cancelled", "stranded_buses"} <= set(df.columns):
             df = df.assign(reliable=[reliable(r) for r in df[["trips_cancelled", "stranded_buses"]]
                                      .to_dict("records")])
         missing = [c for c in _NEEDED if c not in df.columns]
@@ -126,6 +141,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--top-fleet", type=int, required=True, help="the walks' largest fleet, spares included")
     ap.add_argument("--confirm-below", type=int, default=2, metavar="K",
                     help="the K fleets under the smallest reliable one must be run and unreliable")
+    ap.add_argument("--max-late-3min", type=int, default=None, metavar="N",
+                    help="a reliable day also has at most N departures more than 3 min late")
     ap.add_argument("--spares", type=int, default=1, help="spares counted in fleet_total")
     ap.add_argument("--out", type=Path, default=None, help="also write the table here (CSV)")
     return ap
@@ -139,10 +156,12 @@ def main(argv=None) -> int:
             raise InputError(f"--confirm-below: expected an integer >= 1, got {args.confirm_below}")
         if args.spares < 0:
             raise InputError(f"--spares: expected an integer >= 0, got {args.spares}")
+        if args.max_late_3min is not None and args.max_late_3min < 0:
+            raise InputError(f"--max-late-3min: expected an integer >= 0, got {args.max_late_3min}")
         if not args.spares < args.start_fleet <= args.top_fleet:
             raise InputError(f"--start-fleet/--top-fleet: expected spares < start <= top, got "
                              f"{args.start_fleet} and {args.top_fleet} with {args.spares} spares")
-        table = reread(read_runs(args.files), args.start_fleet, args.top_fleet, args.confirm_below, args.spares)
+        table = reread(read_runs(args.files, args.max_late_3min), args.start_fleet, args.top_fleet, args.confirm_below, args.spares)
         if args.out is not None:
             atomic_write(args.out, lambda p: table.to_csv(p, index=False))
         with pd.option_context("display.width", 180, "display.max_rows", 500):

@@ -6,6 +6,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from ecp.errors import InputError
 from scenarios.fleet_reread import comparison, main, read_runs, reread
 
 # round 10's seed-4 walk of the two-plug day (docs/fair_results/sumo_heavy_round10_runs.csv):
@@ -56,6 +57,7 @@ def test_the_command_writes_the_table(tmp_path, capsys):
      "two rows that disagree"),
     ("policy,seed,fleet_total,reliable\nrisk,1,13,True\n", ["--confirm-below", "0"], "--confirm-below: expected"),
     ("policy,seed,fleet_total,reliable\nrisk,1,13,True\n", ["--start-fleet", "17"], "--start-fleet/--top-fleet"),
+    ("policy,seed,fleet_total,reliable\nrisk,1,13,True\n", ["--max-late-3min", "-1"], "--max-late-3min: expected"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, content, flags, problem):
     path = tmp_path / "bad.csv"
@@ -73,6 +75,23 @@ def test_reliable_follows_from_cancellations_and_strandings(tmp_path):
     path.write_text("policy,seed,fleet_total,trips_cancelled,stranded_buses\n"
                     "static,1,13,1,0\nstatic,1,14,0,0\nstatic,1,12,0,1\n")
     assert read_runs([path]).sort_values("fleet_total")["reliable"].tolist() == [False, False, True]
+
+
+def test_a_lateness_bound_decides_the_verdict_again(tmp_path):
+    # a stored "reliable" column is decided again: 16 is reliable by cancellations alone but has
+    # two departures more than 3 min late
+    path = tmp_path / "runs.csv"
+    path.write_text("policy,seed,fleet_total,trips_cancelled,stranded_buses,late_departures_3min,reliable\n"
+                    "hold,1,15,1,0,4,False\nhold,1,16,0,0,2,True\nhold,1,17,0,0,0,True\n")
+    verdict = lambda n: read_runs([path], n).sort_values("fleet_total")["reliable"].tolist()
+    assert verdict(None) == [False, True, True] and verdict(2) == [False, True, True]
+    assert verdict(1) == verdict(0) == [False, False, True]
+    t = reread(read_runs([path], 0), 16, 18, confirm_below=2).iloc[0]
+    assert (t.plain_status, t.plain_fleet, t.confirmed_status, t.confirmed_fleet) == ("found", 17, "found", 17)
+    lacking = tmp_path / "lacking.csv"
+    lacking.write_text("policy,seed,fleet_total,reliable\nhold,1,15,True\n")
+    with pytest.raises(InputError, match="no column 'trips_cancelled'.*--max-late-3min"):
+        read_runs([lacking], 0)
 
 
 def test_tables_that_group_differently_are_bad_input(tmp_path, capsys):
