@@ -472,6 +472,8 @@ def _late_rule(fleets: pd.DataFrame) -> str:
     bounds = fleets["max_late_3min"].dropna().unique() if "max_late_3min" in fleets else []
     if len(bounds) == 0:
         return ""
+    if list(bounds) == [0]:
+        return ", no departure > 3 min late"
     return ", at most " + " / ".join(f"{int(b)}" for b in sorted(bounds)) + " departures > 3 min late"
 
 

@@ -406,3 +406,11 @@ def test_a_lateness_bound_reaches_the_tables_and_the_trips_in_the_way(searched, 
     blocking = pd.read_csv(o / "blocking_trips.csv")
     assert sorted(blocking["trip_id"]) == sorted(three.loc[lost, "trip_id"])
     assert (blocking["status"] == "late").sum() == late.sum()
+
+
+def test_the_plot_title_states_the_lateness_bound():
+    from scenarios.fleet_search import _late_rule
+    rows = lambda *b: pd.DataFrame(dict(policy="p", max_late_3min=list(b)))
+    assert _late_rule(rows(None, None)) == "" and _late_rule(pd.DataFrame(dict(policy=["p"]))) == ""
+    assert _late_rule(rows(0, 0)) == ", no departure > 3 min late"
+    assert _late_rule(rows(2, 0)) == ", at most 0 / 2 departures > 3 min late"
