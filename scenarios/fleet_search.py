@@ -453,7 +453,8 @@ def plot_fleets(fleets: pd.DataFrame, path: Path) -> list[str]:
         # the row of searches not reached is not a fleet: label it "> top", set it apart
         ax.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(
             lambda y, _: f"> {top}" if round(y) == top + 1 else f"{y:.0f}" if y <= top else ""))
-        ax.axhline(top + 0.5, color="0.6", lw=0.8, ls="--")
+        if (f["search"] == "not reached").any():  # else the empty row would only stretch the axis
+            ax.axhline(top + 0.5, color="0.6", lw=0.8, ls="--")
         ax.set_xlabel("seed")
         ax.set_ylabel("smallest reliable fleet [buses, spares included]")
         ax.set_title(f"{level} traffic: no trip cancelled, no bus stranded{_late_rule(f)}", fontsize=10)
