@@ -397,13 +397,7 @@ def blocking_trips(chains: list[Chain], fleets: pd.DataFrame) -> pd.DataFrame:
         top = max(ch.files)
         _, trips = read_run(ch.files[top])
         mode = next(m for m in ch.sweep.modes if policy_of(m, ch.base.scenario, ch.sweep) == f["policy"])
-        bad = trips["status"].isin(["cancelled", "stranded"])
-        if ch.max_late_3min is not None:
-            late = (trips["status"] == "served") & (trips["departure_delay_s"] > 180.0)
-            trips = trips.assign(status=trips["status"].where(~late, "late"))
-            bad |= late
-        bad = trips[(trips["mode"] == mode) & bad]
-        for t in bad.itertuples():
+        for t in _in_the_way(trips, mode, ch.max_late_3min).itertuples():
             rows.append(dict(policy=f["policy"], traffic=f["traffic"], seed=f["seed"], fleet=top + ch.spares,
                              trip_id=t.trip_id, line_id=t.line_id, status=t.status,
                              planned_departure_s=t.planned_departure_s, soc_at_departure=t.soc_at_departure,
@@ -411,6 +405,17 @@ def blocking_trips(chains: list[Chain], fleets: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["policy", "traffic", "seed", "fleet", "trip_id", "line_id", "status",
                                        "planned_departure_s", "soc_at_departure", "planned_energy_kwh",
                                        "cancel_reason"])
+
+
+def _in_the_way(trips: pd.DataFrame, mode: str, max_late_3min: int | None) -> pd.DataFrame:
+    """A day's trips of ``mode`` that keep it unreliable: cancelled or stranded, and with a
+    lateness bound also the served ones that departed more than 3 min late (status ``late``)."""
+    bad = trips["status"].isin(["cancelled", "stranded"])
+    if max_late_3min is not None:
+        late = (trips["status"] == "served") & (trips["departure_delay_s"] > 180.0)
+        trips = trips.assign(status=trips["status"].where(~late, "late"))
+        bad |= late
+    return trips[(trips["mode"] == mode) & bad]
 
 
 _POLICY_STYLE = {"static": ("tab:blue", "s", -0.2), "dynamic": ("tab:orange", "o", 0.0),

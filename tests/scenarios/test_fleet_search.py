@@ -414,3 +414,13 @@ def test_the_plot_title_states_the_lateness_bound():
     assert _late_rule(rows(None, None)) == "" and _late_rule(pd.DataFrame(dict(policy=["p"]))) == ""
     assert _late_rule(rows(0, 0)) == ", no departure > 3 min late"
     assert _late_rule(rows(2, 0)) == ", at most 0 / 2 departures > 3 min late"
+
+
+def test_with_a_lateness_bound_the_late_departures_are_in_the_way_too():
+    from scenarios.fleet_search import _in_the_way
+    trips = pd.DataFrame(dict(mode=["dynamic"] * 4 + ["static"], trip_id=list("abcde"),
+                              status=["served", "served", "cancelled", "stranded", "served"],
+                              departure_delay_s=[181.0, 180.0, float("nan"), 0.0, 900.0]))
+    assert _in_the_way(trips, "dynamic", None)["trip_id"].tolist() == ["c", "d"]
+    got = _in_the_way(trips, "dynamic", 0)
+    assert got["trip_id"].tolist() == ["a", "c", "d"] and got["status"].tolist() == ["late", "cancelled", "stranded"]
