@@ -59,8 +59,8 @@ from sumo_nets.build import BuiltNetwork, build_network
 SUMMARY_ORDER = ("trips_planned", "trips_served", "trips_cancelled", "late_departures_1min",
                  "late_departures_3min", "mean_departure_delay_s", "p95_departure_delay_s",
                  "buses_used", "spares_used", "min_soc", "bus_minutes_below_reserve",
-                 "stranded_buses", "energy_driven_kwh", "energy_charged_kwh", "charging_cost_eur",
-                 "deadhead_km", "wape_mean_percent", "end_stored_energy_kwh",
+                 "stranded_buses", "energy_driven_kwh", "energy_charged_kwh", "energy_parked_kwh",
+                 "charging_cost_eur", "deadhead_km", "wape_mean_percent", "end_stored_energy_kwh",
                  "stored_energy_change_kwh", "net_charging_cost_eur", "layover_violations",
                  "sumo_teleports")
 RUN_MODES = tuple(m.value for m in RunMode)

@@ -50,6 +50,7 @@ class LedgerBus:
     deadhead_m: float = 0.0
     dh_m: float = 0.0
     driven_j: float = 0.0
+    parked_j: float = 0.0       #: pack energy drawn while standing unplugged (idle or stranded) [J]
     below_reserve_s: float = 0.0
     min_soc: float = 1.0
     trips_served: int = 0
@@ -282,6 +283,12 @@ class FleetLedger:
         """The bus drew ``energy_j`` from its pack while driving."""
         x.driven_j += energy_j
 
+    def park(self, x: LedgerBus, energy_j: float) -> None:
+        """The bus drew ``energy_j`` from its pack while standing unplugged (idle or stranded:
+        its auxiliaries kept warm, or the standby load); where a day's energy goes besides
+        driving and what the charger fed (docs/fair.md round 22)."""
+        x.parked_j += energy_j
+
     def set_soc(self, x: LedgerBus, soc: float) -> None:
         x.soc = float(soc)
 
@@ -378,6 +385,7 @@ class FleetLedger:
                                      trips_served=x.trips_served,
                                      energy_driven_kwh=x.driven_j / J_PER_KWH,
                                      energy_charged_kwh=x.charged_j / J_PER_KWH,
+                                     energy_parked_kwh=x.parked_j / J_PER_KWH,
                                      charging_cost_eur=x.cost_eur, deadhead_km=x.deadhead_m / 1000.0,
                                      min_soc=x.min_soc, minutes_below_reserve=x.below_reserve_s / 60.0,
                                      stranded=x.state == BusState.STRANDED,

@@ -150,6 +150,8 @@ class _Day:
                 if soc[x.index] <= self.instance.fleet.battery.soc_min:
                     self.engine.abandon_deadhead(x.index)
                     ledger.strand(x)
+            else:  # standing unplugged: the parked-bus rule's draw (parked_aux)
+                ledger.park(x, float(truth.step_energy_j[x.index]))
         ledger.account(self.dt)
 
     def predictions(self) -> pd.DataFrame:

@@ -82,3 +82,27 @@ def test_a_real_day_parked_buses_follow_the_rule(short_day):
         warm_w = (layover.iloc[0] - layover.iloc[-1]) * cap / (layover.index[-1] - layover.index[0])
         off_w = (parked.iloc[0] - parked.iloc[-1]) * cap / (parked.index[-1] - parked.index[0])
         assert warm_w > 5e3 and off_w < 500.0
+
+
+def test_the_parked_draw_is_booked_bus_by_bus(short_day):
+    """``energy_parked_kwh``: what a bus's pack gave while it stood unplugged. A bus that stood
+    the whole day drew the standby load and nothing else, its SOC drop to 5 %; a bus back from a
+    trip kept warm for its layover, far more a minute; the summary is the buses' sum."""
+    prep, res = short_day
+    bus, soc = res.day.per_bus.set_index("bus_id"), res.day.soc_series
+    standby_w = prep.wiring.plant.parked.standby_w
+    drove = set(res.per_trip.loc[res.per_trip.status == "served", "bus_id"])
+    charged = set(soc.loc[soc.state == "charging", "bus_id"])
+    span_s = soc.time_s.max() - soc.time_s.min()
+    stood = [b for b in bus.index if b not in drove | charged]
+    assert len(stood) >= 3
+    for b in stood:
+        e_kwh = bus.loc[b, "energy_parked_kwh"]
+        assert e_kwh == pytest.approx(standby_w * span_s / J_PER_KWH, rel=0.05), b
+        drop_kwh = bus.loc[b, "start_stored_energy_kwh"] - bus.loc[b, "end_stored_energy_kwh"]
+        # the SOC's drop also counts the pack's own losses (2 % here; 4-5 % on a trip, the
+        # ledger's note in trip_done), so the booked terminal energy is a little below it
+        assert 0.95 * drop_kwh < e_kwh <= drop_kwh, b
+    for b in drove - charged:  # a warm layover after the trip: well above standby over the day
+        assert bus.loc[b, "energy_parked_kwh"] > 2.0 * standby_w * span_s / J_PER_KWH, b
+    assert res.summary["energy_parked_kwh"] == pytest.approx(bus.energy_parked_kwh.sum())
