@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 from scenarios.fleet_search import (chains_of, fleet_comparison, fleets_table, main, next_fleet, plot_fleets,
                                     reliable)
 from scenarios.sweep import load_sweep, read_results
+from scenarios.trips_lost import main as trips_lost
 
 DAY = """
 [sweep]
@@ -424,3 +425,33 @@ def test_with_a_lateness_bound_the_late_departures_are_in_the_way_too():
     assert _in_the_way(trips, "dynamic", None)["trip_id"].tolist() == ["c", "d"]
     got = _in_the_way(trips, "dynamic", 0)
     assert got["trip_id"].tolist() == ["a", "c", "d"] and got["status"].tolist() == ["late", "cancelled", "stranded"]
+
+
+@pytest.mark.sumo
+def test_a_real_search_loses_its_trips_at_3_buses_only(searched, tmp_path, capsys):
+    _, out = searched
+    path = tmp_path / "lost.csv"
+    assert trips_lost([str(out / "day"), "--out", str(path)]) == 0
+    printed = capsys.readouterr().out
+    table = pd.read_csv(path)
+    _, trips, _ = read_results(out / "day")
+    trips["fleet"] = trips["run_id"].str.extract(r"buses-(\d+)_")[0].astype(int)
+    for fleet in (3, 4):
+        run = trips[trips.fleet == fleet]
+        lost = set(run.loc[run.status.isin(["cancelled", "stranded"]), "trip_id"])
+        mine = table[table.fleet_buses == fleet]
+        assert set(mine.loc[mine.seeds_lost > 0, "trip_id"]) == lost
+        assert len(mine) == len(run) and (mine.policy == "static").all() and (mine.seeds == 1).all()
+    assert table.loc[table.fleet_buses == 3, "seeds_lost"].sum() > 0
+    assert table.loc[table.fleet_buses == 4, "seeds_lost"].sum() == 0
+    assert "fleet.buses 3, day: static, seeds run: 1" in printed
+    assert trips_lost([str(out / "day"), "--fleet", "4", "--out", str(path)]) == 0
+    assert set(pd.read_csv(path).fleet_buses) == {4}
+
+
+@pytest.mark.sumo
+def test_a_fleet_never_run_is_bad_input(searched, capsys):
+    _, out = searched
+    assert trips_lost([str(out / "day"), "--fleet", "9"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "none of [9] was run (fleets run: 3, 4" in err[0]
