@@ -116,7 +116,9 @@ def main(argv=None) -> int:
         for d in args.dirs:
             if not d.is_dir():
                 raise InputError(f"{d}: not a directory")
-        trips = pd.concat([trip_outcomes(d) for d in args.dirs], ignore_index=True)
+        # a run held by two directories (a walk and its bounded re-walk) is one day, counted once
+        trips = pd.concat([trip_outcomes(d) for d in args.dirs], ignore_index=True).drop_duplicates(
+            ["run_id", "mode", "trip_id"])
         if args.fleet is not None:
             have = sorted(trips.fleet_buses.unique())
             trips = trips[trips.fleet_buses.isin(args.fleet)]

@@ -447,6 +447,9 @@ def test_a_real_search_loses_its_trips_at_3_buses_only(searched, tmp_path, capsy
     assert "fleet.buses 3, day: static, seeds run: 1" in printed
     assert trips_lost([str(out / "day"), "--fleet", "4", "--out", str(path)]) == 0
     assert set(pd.read_csv(path).fleet_buses) == {4}
+    # the same directory twice (as a walk and a re-walk that holds its runs): each day once
+    assert trips_lost([str(out / "day"), str(out / "day"), "--out", str(path)]) == 0
+    assert pd.read_csv(path).equals(table)
 
 
 @pytest.mark.sumo
