@@ -68,21 +68,10 @@ class ErrorQuantiles:
         if len(trips) < MIN_INTERVAL_TRIPS:
             raise InputError(f"ErrorQuantiles.calibrate: needs at least {MIN_INTERVAL_TRIPS} "
                              f"trips, got {len(trips)}")
-        edges = np.linspace(0.0, 1.0, bins + 1)
-        per_bin = [[] for _ in range(bins)]
+        running = RunningErrorQuantiles(bins=bins, q_low=q_low, q_high=q_high)
         for progress, pred, final in trips:
-            prog = np.maximum.accumulate(np.asarray(progress, float))
-            pred = np.asarray(pred, float)
-            first = np.searchsorted(prog, edges[:-1], side="left")
-            for b, i in enumerate(first):
-                if i < prog.size and prog[i] < edges[b + 1] and pred[i] > 0:
-                    per_bin[b].append((final - pred[i]) / pred[i])
-        # order statistics, not interpolation: that is what the coverage guarantee is about
-        low = np.array([np.quantile(x, _conformal_level(q_low, len(x), False), method="lower")
-                        if x else 0.0 for x in per_bin])
-        high = np.array([np.quantile(x, _conformal_level(q_high, len(x), True), method="higher")
-                         if x else 0.0 for x in per_bin])
-        return cls(edges, low, high, q_low, q_high, len(trips))
+            running.add(progress, pred, final)
+        return running.quantiles()
 
     def interval(self, energy_trip_j, progress):
         """(P_low, P_high) of the trip energy for predictions made at ``progress`` [0, 1]
@@ -91,6 +80,48 @@ class ErrorQuantiles:
         b = np.searchsorted(self._interior, progress, side="right")
         e = np.asarray(energy_trip_j, float)
         return e * self._factor_low[b], e * self._factor_high[b]
+
+
+class RunningErrorQuantiles:
+    """:meth:`ErrorQuantiles.calibrate` over a growing set of trips, for a service day that
+    recalibrates after every completed trip.
+
+    Each trip's per-bin errors are computed once, when it is added; calibrating from the list
+    recomputed every past trip's at each call, O(n^2) over a day (a fifth of the engine's
+    Python on a 1,500-trip day). :meth:`quantiles` equals ``ErrorQuantiles.calibrate`` of the
+    trips added, in the order added, to the bit (the same arithmetic per trip, the same order
+    statistics).
+    """
+
+    def __init__(self, *, bins: int = 10, q_low: float = 0.10, q_high: float = 0.90) -> None:
+        self.edges = np.linspace(0.0, 1.0, bins + 1)
+        self.q_low, self.q_high = q_low, q_high
+        self._per_bin: list[list] = [[] for _ in range(bins)]
+        self.n_trips = 0
+
+    def add(self, progress, pred, final: float) -> None:
+        """One more trip: progress [0..1] and predicted E_trip per sample, its final energy."""
+        edges = self.edges
+        prog = np.maximum.accumulate(np.asarray(progress, float))
+        pred = np.asarray(pred, float)
+        first = np.searchsorted(prog, edges[:-1], side="left")
+        for b, i in enumerate(first):
+            if i < prog.size and prog[i] < edges[b + 1] and pred[i] > 0:
+                self._per_bin[b].append((final - pred[i]) / pred[i])
+        self.n_trips += 1
+
+    def quantiles(self) -> ErrorQuantiles:
+        """The interval of the trips added so far (at least :data:`MIN_INTERVAL_TRIPS`)."""
+        if self.n_trips < MIN_INTERVAL_TRIPS:
+            raise InputError(f"ErrorQuantiles.calibrate: needs at least {MIN_INTERVAL_TRIPS} "
+                             f"trips, got {self.n_trips}")
+        per_bin, q_low, q_high = self._per_bin, self.q_low, self.q_high
+        # order statistics, not interpolation: that is what the coverage guarantee is about
+        low = np.array([np.quantile(x, _conformal_level(q_low, len(x), False), method="lower")
+                        if x else 0.0 for x in per_bin])
+        high = np.array([np.quantile(x, _conformal_level(q_high, len(x), True), method="higher")
+                         if x else 0.0 for x in per_bin])
+        return ErrorQuantiles(self.edges, low, high, q_low, q_high, self.n_trips)
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,8 @@ import numpy as np
 from ecp.dwell import StopHistory, battery_trip_energy_j
 from ecp.errors import InputError
 from ecp.history import LineHistory
-from ecp.intervals import MIN_INTERVAL_TRIPS, ErrorQuantiles, RemainingScale, cross_fitted
+from ecp.intervals import (MIN_INTERVAL_TRIPS, ErrorQuantiles, RemainingScale, RunningErrorQuantiles,
+                           cross_fitted)
 from ecp.loss import LossMap
 from ecp.online import OnlineECP
 from ecp.params import BusParams
@@ -56,11 +57,21 @@ class Models:
     def calibrate(self, mode: "str | PredictionMode", rows: Sequence) -> "Models":
         """The mode's intervals on both bases from :func:`calibration_rows` (none below
         :data:`ecp.intervals.MIN_INTERVAL_TRIPS` rows)."""
+        running = tuple(RunningErrorQuantiles() for _ in BASES)
+        for row in rows:
+            for k, part in enumerate(row):
+                running[k].add(*part)
+        return self.calibrate_running(mode, running)
+
+    def calibrate_running(self, mode: "str | PredictionMode",
+                          running: Sequence[RunningErrorQuantiles]) -> "Models":
+        """As :meth:`calibrate`, from one :class:`ecp.intervals.RunningErrorQuantiles` per
+        basis (in the order of :data:`BASES`) that holds the rows so far."""
         name = prediction_mode(mode).name
-        self.n_calibration = len(rows)
+        self.n_calibration = running[0].n_trips
         for k, basis in enumerate(BASES):
-            if len(rows) >= MIN_INTERVAL_TRIPS:
-                self.quantiles[(name, basis)] = ErrorQuantiles.calibrate([r[k] for r in rows])
+            if running[k].n_trips >= MIN_INTERVAL_TRIPS:
+                self.quantiles[(name, basis)] = running[k].quantiles()
             else:
                 self.quantiles.pop((name, basis), None)
         return self

@@ -7,9 +7,10 @@ from typing import Callable, NamedTuple, Optional, Protocol
 
 import numpy as np
 
+from ecp.intervals import RunningErrorQuantiles
 from ecp.route import Route
 
-from .fitting import Models, PriorOf, battery_j, calibration_rows, fit_lines
+from .fitting import BASES, Models, PriorOf, battery_j, calibration_rows, fit_lines
 from .modes import PredictionMode, with_step
 from .modes import prediction_mode as mode_named
 from .samples import Samples, TripSeries
@@ -69,7 +70,8 @@ class OnlinePredictor:
     regen_limit_w: Optional[float] = None
     trips: list = field(default_factory=list)
     models: Models = field(default_factory=lambda: Models({}))
-    _rows: list = field(default_factory=list)
+    #: the completed trips' calibration rows so far, one accumulator per basis (BASES)
+    _calibration: tuple = field(default_factory=lambda: tuple(RunningErrorQuantiles() for _ in BASES))
 
     def __post_init__(self) -> None:
         self.prediction_mode = mode_named(self.prediction_mode)
@@ -88,9 +90,11 @@ class OnlinePredictor:
 
     def trip_done(self, rec: TripSeries) -> None:
         p = self.prediction_mode
-        self._rows.append(calibration_rows(rec, self.models.lines.get(rec.line_id), p,
-                                           self._length(rec.line_id), p.ecp_variant))
-        self.models.calibrate(p, self._rows)
+        row = calibration_rows(rec, self.models.lines.get(rec.line_id), p,
+                               self._length(rec.line_id), p.ecp_variant)
+        for running, part in zip(self._calibration, row):
+            running.add(*part)
+        self.models.calibrate_running(p, self._calibration)
         if not p.learns:
             return
         self.trips.append(rec)

@@ -2,10 +2,12 @@
 import numpy as np
 import pytest
 
+from hypothesis import given, settings, strategies as st
+
 import ecp
 from ecp.dwell import StopHistory
 from ecp.history import LineHistory, stop_cost, unexpected_stops
-from ecp.intervals import ErrorQuantiles, RemainingScale, cross_fitted
+from ecp.intervals import ErrorQuantiles, RemainingScale, RunningErrorQuantiles, cross_fitted
 from ecp.prediction import TRAFFIC_AWARE, LineModel, Samples
 
 P = ecp.BusParams()
@@ -102,6 +104,55 @@ def test_conformal_p90_covers_new_trips():
     assert np.mean(covered) >= 0.89
     with pytest.raises(ecp.InputError, match="at least 3 trips"):
         ErrorQuantiles.calibrate([trip()])
+
+
+def _calibrate_from_scratch(trips, bins=10, q_low=0.10, q_high=0.90):
+    """The calibration as written before the running accumulator: every trip's errors again."""
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    per_bin = [[] for _ in range(bins)]
+    for progress, pred, final in trips:
+        prog = np.maximum.accumulate(np.asarray(progress, float))
+        pred = np.asarray(pred, float)
+        first = np.searchsorted(prog, edges[:-1], side="left")
+        for b, i in enumerate(first):
+            if i < prog.size and prog[i] < edges[b + 1] and pred[i] > 0:
+                per_bin[b].append((final - pred[i]) / pred[i])
+    n = len(trips)
+    lo = [np.quantile(x, max(0.0, np.floor((len(x) + 1) * q_low - 1) / len(x)), method="lower")
+          if x else 0.0 for x in per_bin]
+    hi = [np.quantile(x, min(1.0, np.ceil((len(x) + 1) * q_high) / len(x)), method="higher")
+          if x else 0.0 for x in per_bin]
+    return np.array(lo), np.array(hi), n
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(3, 40))
+def test_the_running_calibration_equals_calibrating_every_trip_again(seed, n):
+    """A service day recalibrates after every trip from the accumulated per-trip errors; at
+    every count the interval is the from-scratch one to the bit (trips of uneven length, some
+    with a progress that goes back or skips bins, some predictions zero)."""
+    rng = np.random.default_rng(seed)
+    trips = []
+    for _ in range(n):
+        m = int(rng.integers(1, 30))
+        prog = np.sort(rng.uniform(0.0, 1.0, m)) if rng.random() < 0.8 else rng.uniform(0.0, 1.2, m)
+        pred = rng.uniform(5e6, 15e6, m) * (rng.random(m) > 0.1)
+        trips.append((prog, pred, float(rng.uniform(5e6, 15e6))))
+    running = RunningErrorQuantiles()
+    for k, trip in enumerate(trips, start=1):
+        running.add(*trip)
+        if k < 3:
+            with pytest.raises(ecp.InputError, match="at least 3 trips"):
+                running.quantiles()
+            continue
+        q = running.quantiles()
+        lo, hi, count = _calibrate_from_scratch(trips[:k])
+        assert q.n_trips == count
+        np.testing.assert_array_equal(q.low, lo)
+        np.testing.assert_array_equal(q.high, hi)
+        whole = ErrorQuantiles.calibrate(trips[:k])
+        np.testing.assert_array_equal(whole.low, lo)
+        np.testing.assert_array_equal(whole.high, hi)
 
 
 def test_a_prior_predicts_before_the_first_trip_and_the_trips_take_over():
