@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import Optional
 
 import numpy as np
-from numba import types
+from numba import njit, types
 from numba.typed import List
 
 from . import _step_kernel as K
@@ -69,8 +69,8 @@ class FleetECP:
         k = self._free.pop()
         self._states[k] = ecp._st
         self._consts[k] = ecp._c
-        self._routes[k], self._frees[k], self._segs[k] = ecp._route_rows, ecp._free_rows, ecp._seg_rows
-        self._cells[k], self._sufs[k] = ecp._kernel_loss[0], ecp._suf
+        _put_tables(self._routes, self._frees, self._segs, self._cells, self._sufs, k,
+                    ecp._route_rows, ecp._free_rows, ecp._seg_rows, ecp._kernel_loss[0], ecp._suf)
         ecp._bind_state(self._states[k])
         self._ecps[k] = ecp
         return k
@@ -132,9 +132,27 @@ class FleetECP:
 
     def _append_empty(self, n: int) -> None:
         """``n`` more free slots in the typed lists (placeholders until attached)."""
-        empty_2d, cells, empty_1d = np.zeros((7, 0)), np.zeros((1, 4)), np.zeros(1)
-        for _ in range(n):
-            for lst in (self._routes, self._frees, self._segs):
-                lst.append(empty_2d)
-            self._cells.append(cells)
-            self._sufs.append(empty_1d)
+        _append_placeholders(self._routes, self._frees, self._segs, self._cells, self._sufs, n,
+                             np.zeros((7, 0)), np.zeros((1, 4)), np.zeros(1))
+
+
+# A typed list's item set from Python costs about 1 ms (numba boxes and dispatches per call):
+# five per attached trip made FleetECP.attach 6 ms, and a 226-bus engine's placeholders 1 s to
+# build. Inside one compiled call each costs nanoseconds.
+@njit(cache=True)
+def _put_tables(routes, frees, segs, cells, sufs, k, route, free, seg, cell, suf):
+    routes[k] = route
+    frees[k] = free
+    segs[k] = seg
+    cells[k] = cell
+    sufs[k] = suf
+
+
+@njit(cache=True)
+def _append_placeholders(routes, frees, segs, cells, sufs, n, empty_2d, cell, empty_1d):
+    for _ in range(n):
+        routes.append(empty_2d)
+        frees.append(empty_2d)
+        segs.append(empty_2d)
+        cells.append(cell)
+        sufs.append(empty_1d)
