@@ -91,6 +91,11 @@ class DayResult:
     decisions: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
+# the states as module constants for the per-bus loops (an enum member looked up on its class
+# costs 130 ns; observe and charge_waiting compare every bus's)
+_IDLE, _ON_TRIP, _CHARGING, _DEADHEADING = (BusState.IDLE, BusState.ON_TRIP, BusState.CHARGING,
+                                            BusState.DEADHEADING)
+
 #: (predicted trip energy [J], predicted arrival [s], energy used so far [J]) of a bus on a trip
 #: (bus, now) -> (predicted trip energy [J], its P90 [J] or None, predicted arrival [s],
 #: energy used so far [J]) of a bus on a trip.
@@ -140,19 +145,21 @@ class FleetLedger:
             self.charge_waiting(now)
         out = []
         for x in self.buses:
-            kw = dict(bus_id=x.bus_id, soc=float(np.clip(x.soc, 0.0, 1.0)), state=x.state,
+            state = x.state
+            # the SOC clipped to [0, 1] (min / max: np.clip costs 3 us a scalar, 226 buses a step)
+            kw = dict(bus_id=x.bus_id, soc=float(min(max(x.soc, 0.0), 1.0)), state=state,
                       location=x.location, energy_charged_j=x.charged_j, charger_id=x.charger,
-                      auto_charging=x.state == BusState.CHARGING and x.auto)
+                      auto_charging=state == _CHARGING and x.auto)
             if x.last:
                 kw.update(last_trip_id=x.last[0], last_trip_energy_j=x.last[1],
                           last_trip_arrival_s=x.last[2], last_trip_terminal_energy_j=x.last[3])
-            if x.state == BusState.ON_TRIP:
+            if state == _ON_TRIP:
                 energy, p90, arrival, used = prediction(x, now)
                 kw.update(trip_id=self.instance.timetable.trips[x.trip].trip_id, destination=x.dest,
                           predicted_trip_energy_j=energy, predicted_trip_energy_p90_j=p90,
                           predicted_arrival_s=arrival,
                           energy_used_j=used)
-            elif x.state == BusState.DEADHEADING:
+            elif state == _DEADHEADING:
                 kw.update(destination=x.dest)
             out.append(BusObservation(**kw))
         return out
@@ -166,7 +173,7 @@ class FleetLedger:
     def charge_waiting(self, now: float) -> None:
         """Plug idle buses standing at a charger with a free plug in, lowest SOC first."""
         smax = self.instance.fleet.battery.soc_max
-        waiting = [x for x in self.buses if x.state == BusState.IDLE and x.soc < smax - 1e-3
+        waiting = [x for x in self.buses if x.state == _IDLE and x.soc < smax - 1e-3
                    and x.location is not None and self.instance.charger_at(x.location) is not None]
         for x in sorted(waiting, key=lambda x: (x.soc, x.index)):
             c = self.instance.charger_at(x.location)
@@ -337,8 +344,10 @@ class FleetLedger:
         """Per-step statistics of every bus (minimum SOC, time below reserve)."""
         reserve = self.instance.fleet.battery.reserve_soc
         for x in self.buses:
-            x.min_soc = min(x.min_soc, x.soc)
-            if x.soc < reserve:
+            soc = x.soc
+            if soc < x.min_soc:  # min(x.min_soc, soc), without the call
+                x.min_soc = soc
+            if soc < reserve:
                 x.below_reserve_s += dt
 
     def sample_soc(self, now: float) -> None:

@@ -38,6 +38,11 @@ from .engine import Engine, EngineResult
 #: SOC samples for the day's SOC plot [s].
 SOC_SAMPLE_S = 60.0
 
+# the states as module constants: an enum member looked up on its class costs 130 ns, and the
+# per-step loops below compare every bus's state several times a step (226 buses on a full day)
+_IDLE, _ON_TRIP, _CHARGING = BusState.IDLE, BusState.ON_TRIP, BusState.CHARGING
+_DEADHEADING, _STRANDED = BusState.DEADHEADING, BusState.STRANDED
+
 
 @dataclass
 class DayRun:
@@ -56,6 +61,7 @@ class _Day:
     def __init__(self, engine: Engine, instance: Instance, modes: OnlineModes) -> None:
         self.engine, self.instance, self.modes = engine, instance, modes
         self.ledger = FleetLedger(instance, initial_soc=engine.plant.soc)
+        self.index = np.array([x.index for x in self.ledger.buses], dtype=np.int64)
         self.tt = instance.timetable
         self.dt = engine.setup.step_length_s
         self.traction_sensor = engine.setup.sensors.current_location == "traction_inverter"
@@ -95,7 +101,7 @@ class _Day:
         power = self.engine.charger_power_w
         power[:] = 0.0
         for x in self.ledger.buses:
-            if x.state == BusState.CHARGING:
+            if x.state == _CHARGING:
                 # the grid draws power_w; the bus's terminals get power_w * efficiency
                 c = self.instance.charger(x.charger)
                 power[x.index] = c.power_w * c.efficiency
@@ -125,33 +131,39 @@ class _Day:
         auxiliaries run on the charger), a driving one runs them."""
         now, rule, off = self.engine.time_s, self.engine.setup.parked, self.engine.aux_off
         buses = self.ledger.buses
-        standing = np.array([x.state in (BusState.IDLE, BusState.STRANDED) for x in buses])
-        parked_s = np.array([now - x.arrived_s for x in buses])  # inf: not driven yet
-        plugged = np.array([x.state == BusState.CHARGING for x in buses])
-        off[[x.index for x in buses]] = standing & ~rule.hvac_on(parked_s, plugged)
+        states = [x.state for x in buses]
+        standing = np.array([st == _IDLE or st == _STRANDED for st in states])
+        parked_s = now - np.array([x.arrived_s for x in buses])  # inf: not driven yet
+        plugged = np.array([st == _CHARGING for st in states])
+        off[self.index] = standing & ~rule.hvac_on(parked_s, plugged)
 
     def book(self) -> None:
         """The plant's truth of the step into the ledger, bus by bus."""
-        truth, soc, now, ledger = self.engine.last_truth, self.engine.plant.soc, self.engine.time_s, self.ledger
+        truth, now, ledger = self.engine.last_truth, self.engine.time_s, self.ledger
+        # plain floats once: a numpy scalar read per bus and value cost more than the booking
+        soc, energy_j = self.engine.plant.soc.tolist(), truth.step_energy_j.tolist()
+        soc_min = self.instance.fleet.battery.soc_min
         for x in ledger.buses:
-            ledger.set_soc(x, soc[x.index])
-            if x.state == BusState.ON_TRIP:
-                ledger.drive(x, float(truth.step_energy_j[x.index]))
-                if soc[x.index] <= self.instance.fleet.battery.soc_min:
-                    self.engine.abandon_trip(x.index)
+            i = x.index
+            ledger.set_soc(x, soc[i])
+            state = x.state
+            if state == _ON_TRIP:
+                ledger.drive(x, energy_j[i])
+                if soc[i] <= soc_min:
+                    self.engine.abandon_trip(i)
                     ledger.strand(x)
-            elif x.state == BusState.CHARGING:
+            elif state == _CHARGING:
                 # what the charger delivered at the terminals: the pack's intake (the plant's
                 # terminal energy, negative when charging) plus the bus's own auxiliaries
-                fed = float(truth.aux_power_w[x.index]) * self.dt - float(truth.step_energy_j[x.index])
+                fed = float(truth.aux_power_w[i]) * self.dt - energy_j[i]
                 ledger.charged(x, max(fed, 0.0), now, self.dt)
-            elif x.state == BusState.DEADHEADING:
-                ledger.drive(x, float(truth.step_energy_j[x.index]))
-                if soc[x.index] <= self.instance.fleet.battery.soc_min:
-                    self.engine.abandon_deadhead(x.index)
+            elif state == _DEADHEADING:
+                ledger.drive(x, energy_j[i])
+                if soc[i] <= soc_min:
+                    self.engine.abandon_deadhead(i)
                     ledger.strand(x)
             else:  # standing unplugged: the parked-bus rule's draw (parked_aux)
-                ledger.park(x, float(truth.step_energy_j[x.index]))
+                ledger.park(x, energy_j[i])
         ledger.account(self.dt)
 
     def predictions(self) -> pd.DataFrame:
