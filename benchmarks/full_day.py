@@ -25,14 +25,16 @@ step count and its own stepping time, the wall time of the whole run and of its 
 (network build, instance and plan, SUMO day, writing outputs), peak resident memory of the
 process and of its finished children (``ru_maxrss``, MB), the size of the outputs and the
 machine's load average before and after. After each mode's day, bare SUMO drives the same day
-again (:func:`run_bare`: the same inputs, and the same buses inserted at the same simulated times
-on the same routes, nothing read back), and ``ratio_to_bare_sumo`` is the SUMO day's wall time
+again (:func:`run_bare`: the same inputs, the same buses inserted at the same simulated times
+on the same routes, the passengers' dwells the engine set and the buses it took out applied at
+the same seconds, nothing read back; ``--route-dwells``: the route file's dwells instead, the
+baseline before 25 Dec 2026), and ``ratio_to_bare_sumo`` is the SUMO day's wall time
 over bare SUMO's, both from SUMO's start to its close, measured in the same run, beside the
 mean number of vehicles each had in SUMO after a step (``--skip-bare`` leaves the replay out).
 
     python benchmarks/full_day.py [--frequency-scale 5] [--until HH:MM] [--mode static]
                                   [--max-fleet 400] [--out DIR] [--seed 1] [--traffic none]
-                                  [--skip-bare]
+                                  [--skip-bare] [--route-dwells]
 """
 from __future__ import annotations
 
@@ -53,7 +55,7 @@ from ebus.glossary import RunMode  # noqa: E402
 from scenarios.app import Prepared, prepare, run_mode, write_outputs, _jsonable  # noqa: E402
 from scenarios.cli import run_cli  # noqa: E402
 from scenarios.config import Scenario, load_scenario, parse_hhmm  # noqa: E402
-from scenarios.cosim.coupling import SumoSession  # noqa: E402
+from scenarios.cosim.coupling import SumoError, SumoSession  # noqa: E402
 from scenarios.outputs import preflight_output_dir, staged_output  # noqa: E402
 from sumo_nets.build import build_network  # noqa: E402
 
@@ -108,13 +110,19 @@ class SessionRecord:
     buses: list = dataclasses.field(default_factory=list)
     #: vehicles in SUMO after each step (the load SUMO stepped, to compare with the bare replay's)
     vehicles: list = dataclasses.field(default_factory=list)
+    #: (simulated time [s], vehicle id, dwell [s]): each passenger dwell the engine set
+    dwells: list = dataclasses.field(default_factory=list)
+    #: (simulated time [s], vehicle id): each bus the engine took out (stranded)
+    removals: list = dataclasses.field(default_factory=list)
 
 
 @contextlib.contextmanager
 def sumo_inputs(record: list):
     """Append a :class:`SessionRecord` for each SUMO session opened, with the buses added to it,
-    so that the same day can be driven by bare SUMO afterwards (:func:`run_bare`)."""
+    the dwells set and the buses removed, so that the same day can be driven by bare SUMO
+    afterwards (:func:`run_bare`)."""
     init, add_bus, step = SumoSession.__init__, SumoSession.add_bus, SumoSession.step
+    set_dwell, remove = SumoSession.set_current_stop_duration, SumoSession.remove_bus
 
     def recording_init(session, *args, **kwargs):
         init(session, *args, **kwargs)
@@ -136,22 +144,43 @@ def sumo_inputs(record: list):
             rec.vehicles.append(session.vehicle_count())
         return out
 
+    def recording_dwell(session, vehicle_id, duration_s):
+        set_dwell(session, vehicle_id, duration_s)
+        rec = getattr(session, "_benchmark_record", None)
+        if rec is not None:
+            rec.dwells.append((session.time_s, vehicle_id, float(duration_s)))
+
+    def recording_remove(session, vehicle_id):
+        remove(session, vehicle_id)
+        rec = getattr(session, "_benchmark_record", None)
+        if rec is not None:
+            rec.removals.append((session.time_s, vehicle_id))
+
     SumoSession.__init__, SumoSession.add_bus, SumoSession.step = recording_init, recording_add_bus, counting_step
+    SumoSession.set_current_stop_duration, SumoSession.remove_bus = recording_dwell, recording_remove
     try:
         yield record
     finally:
         SumoSession.__init__, SumoSession.add_bus, SumoSession.step = init, add_bus, step
+        SumoSession.set_current_stop_duration, SumoSession.remove_bus = set_dwell, remove
 
 
-def run_bare(rec: SessionRecord, end_s: float, log_file: Path) -> dict:
+def run_bare(rec: SessionRecord, end_s: float, log_file: Path, *, replay_dwells: bool = True) -> dict:
     """Bare SUMO on the day's inputs (network, stops, routes, background demand, seed, span): the
     same buses inserted at the same simulated times on the same routes, driven by SUMO alone
-    (nothing read back, no plant, ECP or dispatcher; the dwell at each stop is the route file's,
-    not the passengers' the engine sets). Wall time from SUMO's start to its close [s]."""
+    (nothing read back, no plant, ECP or dispatcher). With ``replay_dwells`` (the default) the
+    passengers' dwells the engine set and the buses it took out are applied at the same
+    simulated seconds, so that bare SUMO carries the same vehicles as the co-simulation (SUMO is
+    deterministic on the same inputs: ``bare_sumo_vehicles_mean`` equal to
+    ``sumo_vehicles_mean`` shows the replay is the same day); without, each stop's dwell is the
+    route file's (the baseline before 25 Dec 2026). Wall time from SUMO's start to its close [s]."""
     t0 = time.perf_counter()
     kwargs = {**rec.kwargs, "log_file": log_file}
+    after = sorted([(t, 0, vid, d) for t, vid, d in rec.dwells] + [(t, 1, vid, 0.0) for t, vid in rec.removals],
+                   key=lambda e: (e[0], e[1])) if replay_dwells else []
+    refused = 0
     with SumoSession(*rec.args, **kwargs) as s:
-        k, steps, vehicles = 0, 0, 0
+        k, j, steps, vehicles, differing = 0, 0, 0, 0, 0
         while s.time_s < end_s - 1e-9:
             while k < len(rec.buses) and rec.buses[k][0] <= s.time_s + 1e-9:
                 _, vid, route, dep_m, arr_m, vtype = rec.buses[k]
@@ -159,10 +188,23 @@ def run_bare(rec: SessionRecord, end_s: float, log_file: Path) -> dict:
                 k += 1
             s.step_only()
             steps += 1
-            vehicles += s.vehicle_count()
+            while j < len(after) and after[j][0] <= s.time_s + 1e-9:  # what the engine did after this step
+                _, kind, vid, dwell_s = after[j]
+                j += 1
+                try:
+                    s.set_current_stop_duration(vid, dwell_s) if kind == 0 else s.remove_untracked(vid)
+                except SumoError:  # the bus is not where the co-simulation had it: counted, not hidden
+                    refused += 1
+            count = s.vehicle_count()
+            vehicles += count
+            differing += steps > len(rec.vehicles) or count != rec.vehicles[steps - 1]
         own_s = s.sumo_wall_s
-    return {"bare_sumo_s": time.perf_counter() - t0, "bare_sumo_own_step_s": own_s,
+    return {"bare_dwells": "the engine's, replayed" if replay_dwells else "the route file's",
+            "bare_sumo_s": time.perf_counter() - t0, "bare_sumo_own_step_s": own_s,
             "bare_sumo_steps": steps, "bare_buses_inserted": k,
+            "bare_dwells_replayed": sum(1 for e in after if e[1] == 0), "bare_removals_replayed":
+            sum(1 for e in after if e[1] == 1), "bare_replay_refused": refused,
+            "bare_steps_with_other_vehicle_count": differing,
             "bare_sumo_vehicles_mean": round(vehicles / max(steps, 1), 1),
             "sumo_vehicles_mean": round(sum(rec.vehicles) / max(len(rec.vehicles), 1), 1)}
 
@@ -230,6 +272,9 @@ def _args(argv):
     ap.add_argument("--traffic", default="none", help="background traffic level (default none)")
     ap.add_argument("--skip-bare", action="store_true",
                     help="leave out the bare-SUMO replay of each day (the baseline of ratio_to_bare_sumo)")
+    ap.add_argument("--route-dwells", action="store_true",
+                    help="bare SUMO dwells the route file's stop durations, not the engine's (the "
+                         "baseline before 25 Dec 2026)")
     return ap.parse_args(argv)
 
 
@@ -249,7 +294,7 @@ def run(args) -> dict:
     with contextlib.ExitStack() as stack:
         out = args.out or Path(stack.enter_context(tempfile.TemporaryDirectory())) / "out"
         preflight_output_dir(out, "--out")
-        report = _run_day(prep, modes, out, args.until, not args.skip_bare)
+        report = _run_day(prep, modes, out, args.until, not args.skip_bare, not args.route_dwells)
         report["output_mb"], report["largest_outputs_mb"] = tree_size_mb(out)
     tt = prep.instance.timetable
     report = {
@@ -270,7 +315,8 @@ def run(args) -> dict:
     return report
 
 
-def _run_day(prep: Prepared, modes, out: Path, until: str | None, bare: bool = True) -> dict:
+def _run_day(prep: Prepared, modes, out: Path, until: str | None, bare: bool = True,
+             replay_dwells: bool = True) -> dict:
     """Run the modes' days in SUMO (each followed by its bare-SUMO replay with ``bare``) and write
     the main job's outputs into ``out``; the timings."""
     per_mode, results, clock, sessions = {}, [], [], []
@@ -282,7 +328,8 @@ def _run_day(prep: Prepared, modes, out: Path, until: str | None, bare: bool = T
             end_s, sumo_s = clock[-1]
             per_mode[mode] = _mode_report(r, day_s, sumo_s, end_s, prep)
             if bare:  # the day's own session is the last one opened; its route files are in the stage
-                b = run_bare(sessions[-1], end_s, stage / "work" / mode / "bare_sumo.log")
+                b = run_bare(sessions[-1], end_s, stage / "work" / mode / "bare_sumo.log",
+                             replay_dwells=replay_dwells)
                 b["ratio_to_bare_sumo"] = round(day_s / max(b["bare_sumo_s"], 1e-9), 3)
                 b["bare_sumo_s"], b["bare_sumo_own_step_s"] = round(b["bare_sumo_s"], 2), round(b["bare_sumo_own_step_s"], 2)
                 per_mode[mode].update(b)

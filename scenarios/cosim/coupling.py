@@ -246,6 +246,13 @@ class SumoSession:
                 pass  # already gone
             self._untrack(vehicle_id)
 
+    def remove_untracked(self, vehicle_id: str) -> None:
+        """Take out a bus added with ``track=False`` (a baseline run replaying a day's strandings)."""
+        try:
+            libsumo.vehicle.remove(vehicle_id)
+        except libsumo.TraCIException as exc:
+            raise SumoError(f"SUMO could not remove {vehicle_id!r}: {_first_line(exc)}") from None
+
     def _current_stop(self, vehicle_id: str) -> str:
         stops = libsumo.vehicle.getStops(vehicle_id, 1)
         return stops[0].stoppingPlaceID if stops else ""

@@ -66,4 +66,17 @@ def test_a_tiny_real_day_reports_every_number(tmp_path, capsys):
     assert static["bare_buses_inserted"] == 3 and static["bare_sumo_steps"] == static["sumo_steps"]
     assert 0 < static["bare_sumo_own_step_s"] <= static["bare_sumo_s"]
     assert 0 < static["bare_sumo_vehicles_mean"] <= 3 and 0 < static["sumo_vehicles_mean"] <= 3
+    # the engine's passenger dwells replayed: bare SUMO drove the same day, step for step
+    assert static["bare_dwells_replayed"] > 10 and static["bare_replay_refused"] == 0
+    assert static["bare_steps_with_other_vehicle_count"] == 0
     assert static["ratio_to_bare_sumo"] == pytest.approx(static["sumo_day_s"] / static["bare_sumo_s"], rel=0.05, abs=0.01)
+
+
+@pytest.mark.sumo
+def test_bare_sumo_with_the_route_files_dwells_is_another_day(capsys):
+    # the baseline before the replay: the same insertions, the route file's dwells; SUMO then
+    # carries other vehicles at some steps, which the replayed baseline above never does
+    assert full_day.main(["--frequency-scale", "1", "--until", "05:06", "--route-dwells"]) == 0
+    static = json.loads(capsys.readouterr().out)["per_mode"]["static"]
+    assert static["bare_dwells"] == "the route file's" and static["bare_dwells_replayed"] == 0
+    assert static["bare_steps_with_other_vehicle_count"] > 0
