@@ -5,8 +5,11 @@ The built-in Adlershof network in light traffic with N buses on its lines, depar
 run; 24 buses over 40 min: 60 s). Run 1: the whole co-simulation (SUMO with subscriptions,
 the plant for every bus, one OnlineECP per bus, trip records and the per-step trace); run 1b
 the same without the trace
-(``--skip-untraced`` leaves it out); run 2: bare SUMO with the same background traffic and the
-same bus departures, stepped with nothing read back; with ``--numpy-plant`` also run 1 with
+(``--skip-untraced`` leaves it out); run 2: bare SUMO driving run 1's day, stepped with nothing
+read back: the same inputs, the same buses added at the same seconds, and the passenger dwells
+the engine set applied at the same seconds (``benchmarks/_bare_replay.py``: bare SUMO then
+carries the same vehicles, step for step, ``bare_replay``; ``--route-dwells``: the route file's
+dwells, the baseline before 25 Dec 2026); with ``--numpy-plant`` also run 1 with
 the numpy fleet step the plant had before its compiled kernel
 (``scenarios.plant.reference.NumpyPlant``, bit-equal results), the before/after of issue 15
 part 1 in one run; with ``--per-bus-ecp`` also run 1 with every bus's ECP updated on its own
@@ -28,7 +31,7 @@ ECP update per step): at 200 buses 7.2 s apart most wait at the terminal to be l
     python benchmarks/cosim_overhead.py [--buses 24|100|200] [--minutes 40] [--seed 1]
                                         [--headway-s S] [--repeat 1] [--skip-untraced]
                                         [--numpy-plant] [--per-bus-ecp] [--sections]
-                                        [--no-warmup]
+                                        [--no-warmup] [--route-dwells]
 """
 from __future__ import annotations
 
@@ -41,6 +44,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._bare_replay import recording, replay_bare  # noqa: E402
 
 TARGET_RATIO = 1.15
 #: simulated seconds of the untimed warm-up run
@@ -151,6 +156,8 @@ def _run_engine(eng, deps, end_s):
 
 
 def run_bare(built, deps, begin_s, end_s, seed, work, demand_file):
+    """Bare SUMO with the same background traffic and bus departures, the route file's dwells
+    (the baseline before 25 Dec 2026, ``--route-dwells``): step loop [s] and steps."""
     from scenarios.cosim.coupling import SumoSession, write_bus_vtype
 
     lines = {ln.line_id: ln for ln in built.lines}
@@ -169,6 +176,14 @@ def run_bare(built, deps, begin_s, end_s, seed, work, demand_file):
             s.step_only()
             steps += 1
         return time.perf_counter() - t0, steps
+
+
+def traced_run(built, deps, begin_s, end_s, seed, work):
+    """The traced co-simulation (run 1), its SUMO session recorded for the bare replay."""
+    sessions: list = []
+    with recording(sessions):
+        out = run_cosim(built, deps, begin_s, end_s, seed, work, 1.0)
+    return (*out, sessions[-1])
 
 
 def bad_arguments(args) -> str:
@@ -200,6 +215,9 @@ def main(argv=None) -> int:
                     help="no untimed run first: the first timed run loads the compiled kernels")
     ap.add_argument("--sections", action="store_true",
                     help="also a traced run with the engine's parts timed (ms per step)")
+    ap.add_argument("--route-dwells", action="store_true",
+                    help="bare SUMO dwells the route file's stop durations (the baseline before "
+                         "25 Dec 2026), not the co-simulation's passenger dwells replayed")
     ap.add_argument("--per-bus-ecp", action="store_true",
                     help="also run the co-simulation with each bus's ECP updated on its own, "
                          "the path before the fleet's one compiled call (and its sections)")
@@ -214,14 +232,14 @@ def main(argv=None) -> int:
     end = begin + args.minutes * 60.0
     deps = departures(("X1", "X2", "X3"), args.buses, begin + 10.0, headway)
     runs = []
-    sections = sections_pb = None
+    sections = sections_pb = fidelity = None
     with tempfile.TemporaryDirectory() as tmp:
         if not args.no_warmup:  # start-up, untimed: the kernels' first calls load or compile them
             run_cosim(built, deps[:3], begin, begin + WARMUP_S, args.seed, Path(tmp) / "warmup", 1.0)
         for r in range(max(args.repeat, 1)):
             work = Path(tmp) / f"r{r}"
-            cosim, steps, counts, demand, sumo_in = run_cosim(
-                built, deps, begin, end, args.seed, work / "cosim", 1.0)
+            cosim, steps, counts, demand, sumo_in, session = traced_run(
+                built, deps, begin, end, args.seed, work / "cosim")
             cosim_nt, sumo_in_nt = cosim, sumo_in
             if not args.skip_untraced:
                 cosim_nt, _, _, _, sumo_in_nt = run_cosim(built, deps, begin, end, args.seed,
@@ -239,7 +257,13 @@ def main(argv=None) -> int:
                 if args.per_bus_ecp:
                     sections_pb = run_sections(built, deps, begin, end, args.seed,
                                                work / "cosim_sections_pb", per_bus_ecp=True)
-            bare, _ = run_bare(built, deps, begin, end, args.seed, work, demand.file)
+            if args.route_dwells:
+                bare, _ = run_bare(built, deps, begin, end, args.seed, work, demand.file)
+            else:  # the co-simulation's day: its dwells and removals replayed
+                replay = replay_bare(session, end)
+                bare = replay["loop_s"]
+                fidelity = {k: replay[k] for k in ("dwells_replayed", "refused",
+                                                   "steps_with_other_vehicle_count")}
             runs.append(dict(bare=bare, cosim_pb=cosim_pb, ratio_pb=cosim_pb / bare,
                              in_run_pb=cosim_pb / sumo_in_pb,
                              over_pb=(cosim_pb - sumo_in_pb) / steps * 1e3,
@@ -262,6 +286,8 @@ def main(argv=None) -> int:
         "warmup_simulated_s": 0.0 if args.no_warmup else WARMUP_S,
         "simulated_s": args.minutes * 60.0, "steps": steps, "repeats": len(runs),
         **counts,  # on a trip (inserted or waiting to be), and inserted into SUMO
+        "bare_dwells": "the route file's" if args.route_dwells else "the co-simulation's, replayed",
+        "bare_replay": fidelity,  # of the last repeat: dwells replayed, refused, steps whose count differs
         "bare_sumo_s": round(med["bare"], 3), "cosim_s": round(med["cosim"], 3),
         "cosim_without_trace_s": untraced(med["cosim_nt"]),
         "sumo_step_in_cosim_s": round(med["sumo_in"], 3),

@@ -51,11 +51,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script from a checkout
 
+from benchmarks._bare_replay import SessionRecord, recording, replay_bare  # noqa: E402
 from ebus.glossary import RunMode  # noqa: E402
 from scenarios.app import Prepared, prepare, run_mode, write_outputs, _jsonable  # noqa: E402
 from scenarios.cli import run_cli  # noqa: E402
 from scenarios.config import Scenario, load_scenario, parse_hhmm  # noqa: E402
-from scenarios.cosim.coupling import SumoError, SumoSession  # noqa: E402
+from scenarios.cosim.coupling import SumoSession  # noqa: E402
 from scenarios.outputs import preflight_output_dir, staged_output  # noqa: E402
 from sumo_nets.build import build_network  # noqa: E402
 
@@ -101,111 +102,19 @@ def sumo_clock(record: list):
         SumoSession.close = close
 
 
-@dataclasses.dataclass(frozen=True)
-class SessionRecord:
-    """One SUMO session as the day opened it: its inputs and every bus it was given."""
-    args: tuple
-    kwargs: dict
-    #: (simulated time [s], vehicle id, route id, depart position [m], arrival position [m], type)
-    buses: list = dataclasses.field(default_factory=list)
-    #: vehicles in SUMO after each step (the load SUMO stepped, to compare with the bare replay's)
-    vehicles: list = dataclasses.field(default_factory=list)
-    #: (simulated time [s], vehicle id, dwell [s]): each passenger dwell the engine set
-    dwells: list = dataclasses.field(default_factory=list)
-    #: (simulated time [s], vehicle id): each bus the engine took out (stranded)
-    removals: list = dataclasses.field(default_factory=list)
-
-
-@contextlib.contextmanager
-def sumo_inputs(record: list):
-    """Append a :class:`SessionRecord` for each SUMO session opened, with the buses added to it,
-    the dwells set and the buses removed, so that the same day can be driven by bare SUMO
-    afterwards (:func:`run_bare`)."""
-    init, add_bus, step = SumoSession.__init__, SumoSession.add_bus, SumoSession.step
-    set_dwell, remove = SumoSession.set_current_stop_duration, SumoSession.remove_bus
-
-    def recording_init(session, *args, **kwargs):
-        init(session, *args, **kwargs)
-        session._benchmark_record = SessionRecord(args, dict(kwargs))
-        record.append(session._benchmark_record)
-
-    def recording_add_bus(session, vehicle_id, route_id, *, depart_pos_m, arrival_pos_m, type_id="ebus",
-                          track=True):
-        add_bus(session, vehicle_id, route_id, depart_pos_m=depart_pos_m, arrival_pos_m=arrival_pos_m,
-                type_id=type_id, track=track)
-        rec = getattr(session, "_benchmark_record", None)
-        if rec is not None:
-            rec.buses.append((session.time_s, vehicle_id, route_id, depart_pos_m, arrival_pos_m, type_id))
-
-    def counting_step(session):
-        out = step(session)
-        rec = getattr(session, "_benchmark_record", None)
-        if rec is not None:
-            rec.vehicles.append(session.vehicle_count())
-        return out
-
-    def recording_dwell(session, vehicle_id, duration_s):
-        set_dwell(session, vehicle_id, duration_s)
-        rec = getattr(session, "_benchmark_record", None)
-        if rec is not None:
-            rec.dwells.append((session.time_s, vehicle_id, float(duration_s)))
-
-    def recording_remove(session, vehicle_id):
-        remove(session, vehicle_id)
-        rec = getattr(session, "_benchmark_record", None)
-        if rec is not None:
-            rec.removals.append((session.time_s, vehicle_id))
-
-    SumoSession.__init__, SumoSession.add_bus, SumoSession.step = recording_init, recording_add_bus, counting_step
-    SumoSession.set_current_stop_duration, SumoSession.remove_bus = recording_dwell, recording_remove
-    try:
-        yield record
-    finally:
-        SumoSession.__init__, SumoSession.add_bus, SumoSession.step = init, add_bus, step
-        SumoSession.set_current_stop_duration, SumoSession.remove_bus = set_dwell, remove
-
-
 def run_bare(rec: SessionRecord, end_s: float, log_file: Path, *, replay_dwells: bool = True) -> dict:
-    """Bare SUMO on the day's inputs (network, stops, routes, background demand, seed, span): the
-    same buses inserted at the same simulated times on the same routes, driven by SUMO alone
-    (nothing read back, no plant, ECP or dispatcher). With ``replay_dwells`` (the default) the
-    passengers' dwells the engine set and the buses it took out are applied at the same
-    simulated seconds, so that bare SUMO carries the same vehicles as the co-simulation (SUMO is
-    deterministic on the same inputs: ``bare_sumo_vehicles_mean`` equal to
-    ``sumo_vehicles_mean`` shows the replay is the same day); without, each stop's dwell is the
-    route file's (the baseline before 25 Dec 2026). Wall time from SUMO's start to its close [s]."""
-    t0 = time.perf_counter()
-    kwargs = {**rec.kwargs, "log_file": log_file}
-    after = sorted([(t, 0, vid, d) for t, vid, d in rec.dwells] + [(t, 1, vid, 0.0) for t, vid in rec.removals],
-                   key=lambda e: (e[0], e[1])) if replay_dwells else []
-    refused = 0
-    with SumoSession(*rec.args, **kwargs) as s:
-        k, j, steps, vehicles, differing = 0, 0, 0, 0, 0
-        while s.time_s < end_s - 1e-9:
-            while k < len(rec.buses) and rec.buses[k][0] <= s.time_s + 1e-9:
-                _, vid, route, dep_m, arr_m, vtype = rec.buses[k]
-                s.add_bus(vid, route, depart_pos_m=dep_m, arrival_pos_m=arr_m, type_id=vtype, track=False)
-                k += 1
-            s.step_only()
-            steps += 1
-            while j < len(after) and after[j][0] <= s.time_s + 1e-9:  # what the engine did after this step
-                _, kind, vid, dwell_s = after[j]
-                j += 1
-                try:
-                    s.set_current_stop_duration(vid, dwell_s) if kind == 0 else s.remove_untracked(vid)
-                except SumoError:  # the bus is not where the co-simulation had it: counted, not hidden
-                    refused += 1
-            count = s.vehicle_count()
-            vehicles += count
-            differing += steps > len(rec.vehicles) or count != rec.vehicles[steps - 1]
-        own_s = s.sumo_wall_s
+    """Bare SUMO driving the co-simulation's day (:func:`benchmarks._bare_replay.replay_bare`:
+    the same inputs, buses, passenger dwells and removals at the same seconds; with
+    ``replay_dwells`` False the route file's dwells, the baseline before 25 Dec 2026). Wall
+    time from SUMO's start to its close [s], beside the vehicles each carried."""
+    r = replay_bare(rec, end_s, log_file=log_file, replay_dwells=replay_dwells)
     return {"bare_dwells": "the engine's, replayed" if replay_dwells else "the route file's",
-            "bare_sumo_s": time.perf_counter() - t0, "bare_sumo_own_step_s": own_s,
-            "bare_sumo_steps": steps, "bare_buses_inserted": k,
-            "bare_dwells_replayed": sum(1 for e in after if e[1] == 0), "bare_removals_replayed":
-            sum(1 for e in after if e[1] == 1), "bare_replay_refused": refused,
-            "bare_steps_with_other_vehicle_count": differing,
-            "bare_sumo_vehicles_mean": round(vehicles / max(steps, 1), 1),
+            "bare_sumo_s": r["wall_s"], "bare_sumo_own_step_s": r["own_step_s"],
+            "bare_sumo_steps": r["steps"], "bare_buses_inserted": r["buses_inserted"],
+            "bare_dwells_replayed": r["dwells_replayed"], "bare_removals_replayed": r["removals_replayed"],
+            "bare_replay_refused": r["refused"],
+            "bare_steps_with_other_vehicle_count": r["steps_with_other_vehicle_count"],
+            "bare_sumo_vehicles_mean": r["vehicles_mean"],
             "sumo_vehicles_mean": round(sum(rec.vehicles) / max(len(rec.vehicles), 1), 1)}
 
 
@@ -320,7 +229,7 @@ def _run_day(prep: Prepared, modes, out: Path, until: str | None, bare: bool = T
     """Run the modes' days in SUMO (each followed by its bare-SUMO replay with ``bare``) and write
     the main job's outputs into ``out``; the timings."""
     per_mode, results, clock, sessions = {}, [], [], []
-    with staged_output(out) as stage, sumo_clock(clock), sumo_inputs(sessions):
+    with staged_output(out) as stage, sumo_clock(clock), recording(sessions):
         for mode in modes:
             t0 = time.perf_counter()
             r = run_mode(mode, prep, stage / "work" / mode)

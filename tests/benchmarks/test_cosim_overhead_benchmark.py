@@ -32,3 +32,8 @@ def test_the_sections_split_a_real_step(capsys):
             assert sec[f"{part}_ms_per_step"] > 0.0, part
     assert out["ratio"] > 1.0 and out["bare_sumo_s"] > 0.0
     assert out["per_bus_ecp_ratio"] > 1.0 and out["per_bus_ecp_cosim_s"] > 0.0
+    # the baseline drove the co-simulation's day: its passenger dwells replayed, step for step
+    assert out["bare_dwells"] == "the co-simulation's, replayed"
+    replay = out["bare_replay"]
+    assert replay["dwells_replayed"] > 3 and replay["refused"] == 0
+    assert replay["steps_with_other_vehicle_count"] == 0
