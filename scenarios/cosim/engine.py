@@ -282,8 +282,8 @@ class Engine:
                 self.sumo.set_current_stop_duration(vid, dwell)
             if self.external:
                 self.sumo.set_mass(vid, self.plant.mass_kg[b])
-        state = SumoState(speed, accel, slope, self._xy[:, 0].copy(), self._xy[:, 1].copy(),
-                          at_stop, at_stop)
+        state = SumoState.unchecked(speed, accel, slope, self._xy[:, 0].copy(), self._xy[:, 1].copy(),
+                                    at_stop, at_stop)
         if self.external:
             p_ext = np.zeros(n)
             p_ext[idx] = states.electric_power_w

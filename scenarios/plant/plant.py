@@ -91,6 +91,21 @@ class SumoState:
         if (np.abs(self.slope_deg) >= 45).any():
             raise InputError("SumoState.slope_deg: must be within (-45, 45) degrees")
 
+    @classmethod
+    def unchecked(cls, speed_mps, accel_mps2, slope_deg, x_m, y_m, at_stop, doors_open) -> "SumoState":
+        """A state from arrays the coupling built (float and bool arrays of one length), without
+        the checks: they cost about 30 us a step, a tenth of the co-simulation's overhead at 24
+        buses. What they would catch still stops the step: the plant's kernel refuses a
+        non-finite power."""
+        state = object.__new__(cls)
+        for name, value in zip(_SUMO_STATE_FIELDS, (speed_mps, accel_mps2, slope_deg, x_m, y_m,
+                                                    at_stop, doors_open)):
+            object.__setattr__(state, name, value)
+        return state
+
+
+_SUMO_STATE_FIELDS = tuple(f.name for f in fields(SumoState))
+
 
 @dataclass(frozen=True)
 class EcpInputs:

@@ -329,3 +329,19 @@ def test_bad_inputs_raise_one_line_errors():
         SensorParams(current_location="dc_link")
     with pytest.raises(InputError, match="unknown key 'gps_sigma'"):
         SensorParams.from_mapping({"gps_sigma": 3.0})
+
+
+def test_the_engines_unchecked_state_is_the_checked_one_and_steps_alike():
+    rng = np.random.default_rng(3)
+    n = 5
+    arrays = [rng.uniform(0, 10, n), rng.uniform(-1, 1, n), rng.uniform(-3, 3, n),
+              rng.uniform(0, 100, n), rng.uniform(0, 100, n), rng.random(n) < 0.5, rng.random(n) < 0.5]
+    checked, unchecked = SumoState(*arrays), SumoState.unchecked(*arrays)
+    for f in dataclasses.fields(SumoState):
+        a, b = getattr(checked, f.name), getattr(unchecked, f.name)
+        assert a.dtype == b.dtype and np.array_equal(a, b), f.name
+    plants = [Plant([nominal_bus(k) for k in range(n)], lonlat) for _ in range(2)]
+    out = [p.step(1.0, s)[1] for p, s in zip(plants, (checked, unchecked))]
+    np.testing.assert_array_equal(out[0].step_energy_j, out[1].step_energy_j)
+    with pytest.raises(InputError, match="must be >= 0"):  # the public constructor still checks
+        SumoState(-arrays[0], *arrays[1:])
