@@ -34,7 +34,7 @@ mean number of vehicles each had in SUMO after a step (``--skip-bare`` leaves th
 
     python benchmarks/full_day.py [--frequency-scale 5] [--until HH:MM] [--mode static]
                                   [--max-fleet 400] [--out DIR] [--seed 1] [--traffic none]
-                                  [--skip-bare] [--route-dwells]
+                                  [--skip-bare] [--route-dwells] [--bare-subscribed]
 """
 from __future__ import annotations
 
@@ -181,6 +181,9 @@ def _args(argv):
     ap.add_argument("--traffic", default="none", help="background traffic level (default none)")
     ap.add_argument("--skip-bare", action="store_true",
                     help="leave out the bare-SUMO replay of each day (the baseline of ratio_to_bare_sumo)")
+    ap.add_argument("--bare-subscribed", action="store_true",
+                    help="also replay each day in bare SUMO with the co-simulation's subscriptions "
+                         "(nothing read): how much of SUMO's own step inside the co-simulation they are")
     ap.add_argument("--route-dwells", action="store_true",
                     help="bare SUMO dwells the route file's stop durations, not the engine's (the "
                          "baseline before 25 Dec 2026)")
@@ -203,7 +206,8 @@ def run(args) -> dict:
     with contextlib.ExitStack() as stack:
         out = args.out or Path(stack.enter_context(tempfile.TemporaryDirectory())) / "out"
         preflight_output_dir(out, "--out")
-        report = _run_day(prep, modes, out, args.until, not args.skip_bare, not args.route_dwells)
+        report = _run_day(prep, modes, out, args.until, not args.skip_bare, not args.route_dwells,
+                          args.bare_subscribed)
         report["output_mb"], report["largest_outputs_mb"] = tree_size_mb(out)
     tt = prep.instance.timetable
     report = {
@@ -225,7 +229,7 @@ def run(args) -> dict:
 
 
 def _run_day(prep: Prepared, modes, out: Path, until: str | None, bare: bool = True,
-             replay_dwells: bool = True) -> dict:
+             replay_dwells: bool = True, subscribed: bool = False) -> dict:
     """Run the modes' days in SUMO (each followed by its bare-SUMO replay with ``bare``) and write
     the main job's outputs into ``out``; the timings."""
     per_mode, results, clock, sessions = {}, [], [], []
@@ -242,6 +246,11 @@ def _run_day(prep: Prepared, modes, out: Path, until: str | None, bare: bool = T
                 b["ratio_to_bare_sumo"] = round(day_s / max(b["bare_sumo_s"], 1e-9), 3)
                 b["bare_sumo_s"], b["bare_sumo_own_step_s"] = round(b["bare_sumo_s"], 2), round(b["bare_sumo_own_step_s"], 2)
                 per_mode[mode].update(b)
+                if subscribed:  # the ablation: the same replay, SUMO computing the subscriptions
+                    sub = replay_bare(sessions[-1], end_s, log_file=stage / "work" / mode / "bare_sub.log",
+                                      replay_dwells=replay_dwells, subscribe=True)
+                    per_mode[mode].update(bare_subscribed_sumo_s=round(sub["wall_s"], 2),
+                                          bare_subscribed_own_step_s=round(sub["own_step_s"], 2))
             results.append(r)
         t0 = time.perf_counter()
         record = {"scenario": prep.scenario.to_dict(), "seed": prep.wiring.day.seed, "until": until,

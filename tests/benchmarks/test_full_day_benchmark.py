@@ -76,7 +76,10 @@ def test_a_tiny_real_day_reports_every_number(tmp_path, capsys):
 def test_bare_sumo_with_the_route_files_dwells_is_another_day(capsys):
     # the baseline before the replay: the same insertions, the route file's dwells; SUMO then
     # carries other vehicles at some steps, which the replayed baseline above never does
-    assert full_day.main(["--frequency-scale", "1", "--until", "05:06", "--route-dwells"]) == 0
+    assert full_day.main(["--frequency-scale", "1", "--until", "05:06", "--route-dwells",
+                          "--bare-subscribed"]) == 0
     static = json.loads(capsys.readouterr().out)["per_mode"]["static"]
     assert static["bare_dwells"] == "the route file's" and static["bare_dwells_replayed"] == 0
     assert static["bare_steps_with_other_vehicle_count"] > 0
+    # the subscription ablation ran too: a third drive of the day, timed
+    assert 0 < static["bare_subscribed_own_step_s"] <= static["bare_subscribed_sumo_s"]
