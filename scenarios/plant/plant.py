@@ -93,10 +93,11 @@ class SumoState:
 
     @classmethod
     def unchecked(cls, speed_mps, accel_mps2, slope_deg, x_m, y_m, at_stop, doors_open) -> "SumoState":
-        """A state from arrays the coupling built (float and bool arrays of one length), without
-        the checks: they cost about 30 us a step, a tenth of the co-simulation's overhead at 24
-        buses. What they would catch still stops the step: the plant's kernel refuses a
-        non-finite power."""
+        """A state from arrays built to the checks' terms, without the checks: for the engine's
+        per-step path, whose arrays are float and bool, one value per bus, speeds clipped at 0
+        and SUMO's own slopes (the checks cost about 30 us a step, a tenth of the co-simulation's
+        overhead at 24 buses). Nothing else should call it: a wrong length or dtype is not
+        caught here; a non-finite value still stops the step in the plant (a non-finite power)."""
         state = object.__new__(cls)
         for name, value in zip(_SUMO_STATE_FIELDS, (speed_mps, accel_mps2, slope_deg, x_m, y_m,
                                                     at_stop, doors_open)):
