@@ -9,7 +9,8 @@ the same without the trace
 read back: the same inputs, the same buses added at the same seconds, and the passenger dwells
 the engine set applied at the same seconds (``benchmarks/_bare_replay.py``: bare SUMO then
 carries the same vehicles, step for step, ``bare_replay``; ``--route-dwells``: the route file's
-dwells, the baseline before 25 Dec 2026); with ``--numpy-plant`` also run 1 with
+dwells, the baseline before 25 Dec 2026; ``--bare-subscribed`` also replays it with SUMO
+computing the co-simulation's subscriptions, nothing read); with ``--numpy-plant`` also run 1 with
 the numpy fleet step the plant had before its compiled kernel
 (``scenarios.plant.reference.NumpyPlant``, bit-equal results), the before/after of issue 15
 part 1 in one run; with ``--per-bus-ecp`` also run 1 with every bus's ECP updated on its own
@@ -31,7 +32,7 @@ ECP update per step): at 200 buses 7.2 s apart most wait at the terminal to be l
     python benchmarks/cosim_overhead.py [--buses 24|100|200] [--minutes 40] [--seed 1]
                                         [--headway-s S] [--repeat 1] [--skip-untraced]
                                         [--numpy-plant] [--per-bus-ecp] [--sections]
-                                        [--no-warmup] [--route-dwells]
+                                        [--no-warmup] [--route-dwells] [--bare-subscribed]
 """
 from __future__ import annotations
 
@@ -215,6 +216,9 @@ def main(argv=None) -> int:
                     help="no untimed run first: the first timed run loads the compiled kernels")
     ap.add_argument("--sections", action="store_true",
                     help="also a traced run with the engine's parts timed (ms per step)")
+    ap.add_argument("--bare-subscribed", action="store_true",
+                    help="also replay the day in bare SUMO with the co-simulation's subscriptions "
+                         "(nothing read): what of SUMO's slower own step inside the run they are")
     ap.add_argument("--route-dwells", action="store_true",
                     help="bare SUMO dwells the route file's stop durations (the baseline before "
                          "25 Dec 2026), not the co-simulation's passenger dwells replayed")
@@ -233,6 +237,8 @@ def main(argv=None) -> int:
     deps = departures(("X1", "X2", "X3"), args.buses, begin + 10.0, headway)
     runs = []
     sections = sections_pb = fidelity = None
+    subscribed: list = []  # --bare-subscribed: (step loop [s], SUMO's own step [s]) per repeat
+    bare_own: list = []  # the replay's own SUMO step [s] per repeat
     with tempfile.TemporaryDirectory() as tmp:
         if not args.no_warmup:  # start-up, untimed: the kernels' first calls load or compile them
             run_cosim(built, deps[:3], begin, begin + WARMUP_S, args.seed, Path(tmp) / "warmup", 1.0)
@@ -262,8 +268,12 @@ def main(argv=None) -> int:
             else:  # the co-simulation's day: its dwells and removals replayed
                 replay = replay_bare(session, end)
                 bare = replay["loop_s"]
+                bare_own.append(replay["own_step_s"])
                 fidelity = {k: replay[k] for k in ("dwells_replayed", "refused",
                                                    "steps_with_other_vehicle_count")}
+            if args.bare_subscribed:  # the ablation: the same replay, SUMO computing the subscriptions
+                sub = replay_bare(session, end, replay_dwells=not args.route_dwells, subscribe=True)
+                subscribed.append((sub["loop_s"], sub["own_step_s"]))
             runs.append(dict(bare=bare, cosim_pb=cosim_pb, ratio_pb=cosim_pb / bare,
                              in_run_pb=cosim_pb / sumo_in_pb,
                              over_pb=(cosim_pb - sumo_in_pb) / steps * 1e3,
@@ -289,6 +299,11 @@ def main(argv=None) -> int:
         "bare_dwells": "the route file's" if args.route_dwells else "the co-simulation's, replayed",
         "bare_replay": fidelity,  # of the last repeat: dwells replayed, refused, steps whose count differs
         "bare_sumo_s": round(med["bare"], 3), "cosim_s": round(med["cosim"], 3),
+        "bare_sumo_own_step_s": round(statistics.median(bare_own), 3) if bare_own else None,
+        "bare_subscribed_sumo_s": (round(statistics.median(x[0] for x in subscribed), 3)
+                                   if subscribed else None),
+        "bare_subscribed_own_step_s": (round(statistics.median(x[1] for x in subscribed), 3)
+                                       if subscribed else None),
         "cosim_without_trace_s": untraced(med["cosim_nt"]),
         "sumo_step_in_cosim_s": round(med["sumo_in"], 3),
         "ratio": round(med["ratio"], 3), "ratio_without_trace": untraced(med["ratio_nt"]),
