@@ -90,12 +90,15 @@ def recording(record: list, *, count_vehicles: bool = True):
 
 
 def replay_bare(rec: SessionRecord, end_s: float, *, log_file: Optional[Path] = None,
-                replay_dwells: bool = True, subscribe: bool = False) -> dict:
+                replay_dwells: bool = True, subscribe: bool = False, read: bool = False) -> dict:
     """Drive ``rec``'s day in bare SUMO until ``end_s`` [s]: the same inputs, the same buses
     added at the same simulated seconds on the same routes (untracked: nothing read back) and,
     with ``replay_dwells``, the engine's dwells and removals applied after the same steps.
     ``subscribe`` adds the buses tracked (SUMO computes the co-simulation's subscriptions each
     step; nothing is read): an ablation of what SUMO's own step costs inside the co-simulation.
+    ``read`` (implies ``subscribe``) also reads every step's results as the co-simulation does
+    (:meth:`SumoSession.step`: subscriptions, arrivals, teleports, stop events into arrays),
+    with no engine behind it: the libsumo calls between steps without the engine's Python.
 
     Returns ``wall_s`` (SUMO's start to its close), ``loop_s`` (the step loop only),
     ``own_step_s`` (SUMO's own stepping), ``steps``, ``buses_inserted``, ``dwells_replayed``,
@@ -107,6 +110,7 @@ def replay_bare(rec: SessionRecord, end_s: float, *, log_file: Optional[Path] = 
     after = sorted([(t, 0, vid, d) for t, vid, d in rec.dwells] + [(t, 1, vid, 0.0) for t, vid in rec.removals],
                    key=lambda e: (e[0], e[1])) if replay_dwells else []
     counted = rec.vehicles
+    subscribe = subscribe or read
     refused = k = j = steps = vehicles = differing = 0
     with SumoSession(*rec.args, **kwargs) as s:
         t_loop = time.perf_counter()
@@ -115,7 +119,10 @@ def replay_bare(rec: SessionRecord, end_s: float, *, log_file: Optional[Path] = 
                 _, vid, route, dep_m, arr_m, vtype = rec.buses[k]
                 s.add_bus(vid, route, depart_pos_m=dep_m, arrival_pos_m=arr_m, type_id=vtype, track=subscribe)
                 k += 1
-            s.step_only()
+            if read:
+                s.step()
+            else:
+                s.step_only()
             steps += 1
             if counted:  # counted where the co-simulation counted: before the engine's calls
                 count = s.vehicle_count()

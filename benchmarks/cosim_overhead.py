@@ -10,7 +10,8 @@ read back: the same inputs, the same buses added at the same seconds, and the pa
 the engine set applied at the same seconds (``benchmarks/_bare_replay.py``: bare SUMO then
 carries the same vehicles, step for step, ``bare_replay``; ``--route-dwells``: the route file's
 dwells, the baseline before 25 Dec 2026; ``--bare-subscribed`` also replays it with SUMO
-computing the co-simulation's subscriptions, nothing read); with ``--numpy-plant`` also run 1 with
+computing the co-simulation's subscriptions, nothing read, and ``--bare-read`` with every step's
+results read as the co-simulation reads them, no engine behind it); with ``--numpy-plant`` also run 1 with
 the numpy fleet step the plant had before its compiled kernel
 (``scenarios.plant.reference.NumpyPlant``, bit-equal results), the before/after of issue 15
 part 1 in one run; with ``--per-bus-ecp`` also run 1 with every bus's ECP updated on its own
@@ -33,6 +34,7 @@ ECP update per step): at 200 buses 7.2 s apart most wait at the terminal to be l
                                         [--headway-s S] [--repeat 1] [--skip-untraced]
                                         [--numpy-plant] [--per-bus-ecp] [--sections]
                                         [--no-warmup] [--route-dwells] [--bare-subscribed]
+                                        [--bare-read]
 """
 from __future__ import annotations
 
@@ -219,6 +221,9 @@ def main(argv=None) -> int:
     ap.add_argument("--bare-subscribed", action="store_true",
                     help="also replay the day in bare SUMO with the co-simulation's subscriptions "
                          "(nothing read): what of SUMO's slower own step inside the run they are")
+    ap.add_argument("--bare-read", action="store_true",
+                    help="also replay the day in bare SUMO reading every step's results as the "
+                         "co-simulation does, with no engine behind it")
     ap.add_argument("--route-dwells", action="store_true",
                     help="bare SUMO dwells the route file's stop durations (the baseline before "
                          "25 Dec 2026), not the co-simulation's passenger dwells replayed")
@@ -239,6 +244,7 @@ def main(argv=None) -> int:
     sections = sections_pb = fidelity = None
     subscribed: list = []  # --bare-subscribed: (step loop [s], SUMO's own step [s]) per repeat
     bare_own: list = []  # the replay's own SUMO step [s] per repeat
+    read: list = []  # --bare-read: (step loop [s], SUMO's own step [s]) per repeat
     with tempfile.TemporaryDirectory() as tmp:
         if not args.no_warmup:  # start-up, untimed: the kernels' first calls load or compile them
             run_cosim(built, deps[:3], begin, begin + WARMUP_S, args.seed, Path(tmp) / "warmup", 1.0)
@@ -274,6 +280,9 @@ def main(argv=None) -> int:
             if args.bare_subscribed:  # the ablation: the same replay, SUMO computing the subscriptions
                 sub = replay_bare(session, end, replay_dwells=not args.route_dwells, subscribe=True)
                 subscribed.append((sub["loop_s"], sub["own_step_s"]))
+            if args.bare_read:  # the ablation: the replay reading SUMO as the co-simulation does
+                rd = replay_bare(session, end, replay_dwells=not args.route_dwells, read=True)
+                read.append((rd["loop_s"], rd["own_step_s"]))
             runs.append(dict(bare=bare, cosim_pb=cosim_pb, ratio_pb=cosim_pb / bare,
                              in_run_pb=cosim_pb / sumo_in_pb,
                              over_pb=(cosim_pb - sumo_in_pb) / steps * 1e3,
@@ -304,6 +313,8 @@ def main(argv=None) -> int:
                                    if subscribed else None),
         "bare_subscribed_own_step_s": (round(statistics.median(x[1] for x in subscribed), 3)
                                        if subscribed else None),
+        "bare_read_sumo_s": round(statistics.median(x[0] for x in read), 3) if read else None,
+        "bare_read_own_step_s": round(statistics.median(x[1] for x in read), 3) if read else None,
         "cosim_without_trace_s": untraced(med["cosim_nt"]),
         "sumo_step_in_cosim_s": round(med["sumo_in"], 3),
         "ratio": round(med["ratio"], 3), "ratio_without_trace": untraced(med["ratio_nt"]),

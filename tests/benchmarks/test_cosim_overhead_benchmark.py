@@ -22,7 +22,7 @@ def test_a_bad_argument_is_one_line_naming_it_and_exit_2(argv, names, capsys):
 @pytest.mark.sumo
 def test_the_sections_split_a_real_step(capsys):
     assert cosim_overhead.main(["--buses", "3", "--minutes", "4", "--skip-untraced", "--sections",
-                                "--per-bus-ecp", "--bare-subscribed"]) == 0
+                                "--per-bus-ecp", "--bare-subscribed", "--bare-read"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["warmup_simulated_s"] == cosim_overhead.WARMUP_S and out["buses_in_sumo_peak"] == 3
     # every part was timed in the run: SUMO, its reading, the plant, the ECP, the records; with
@@ -38,4 +38,5 @@ def test_the_sections_split_a_real_step(capsys):
     assert replay["dwells_replayed"] > 3 and replay["refused"] == 0
     assert replay["steps_with_other_vehicle_count"] == 0
     assert 0 < out["bare_sumo_own_step_s"] <= out["bare_sumo_s"]
-    assert 0 < out["bare_subscribed_own_step_s"] <= out["bare_subscribed_sumo_s"]  # the ablation ran
+    assert 0 < out["bare_subscribed_own_step_s"] <= out["bare_subscribed_sumo_s"]  # the ablations ran
+    assert 0 < out["bare_read_own_step_s"] <= out["bare_read_sumo_s"]
