@@ -136,6 +136,10 @@ class SumoSession:
         self._tracked: list[str] = []
         self._tracked_set: set[str] = set()
         self._stopped: dict[str, bool] = {}
+        #: tracked buses SUMO has not inserted yet: subscribed once inserted, since SUMO computes
+        #: a subscription every step, inserted or not (at 200 requested buses, 160 waiting,
+        #: that was half again SUMO's own step; docs/perf.md 3f)
+        self._waiting: set[str] = set()
         self._teleports = 0
         self._collisions = 0
         #: wall time spent inside SUMO's own step so far [s] (for overhead benchmarks)
@@ -157,6 +161,7 @@ class SumoSession:
             t0 = time.perf_counter()
             libsumo.simulationStep()
             self.sumo_wall_s += time.perf_counter() - t0
+            self._subscribe_inserted()
             results = libsumo.vehicle.getAllSubscriptionResults()
             arrived_all = libsumo.simulation.getArrivedIDList()
             teleported_all = libsumo.simulation.getStartingTeleportIDList()
@@ -191,13 +196,24 @@ class SumoSession:
         return states, events
 
     def step_only(self) -> None:
-        """Advance one step and read nothing back (bare SUMO, for baselines)."""
+        """Advance one step and read nothing back (bare SUMO, for baselines; a bus added
+        tracked is still subscribed once inserted, as in :meth:`step`)."""
         try:
             t0 = time.perf_counter()
             libsumo.simulationStep()
             self.sumo_wall_s += time.perf_counter() - t0
+            self._subscribe_inserted()
         except libsumo.TraCIException as exc:
             raise SumoError(f"SUMO failed at t={self.time_s:.1f} s: {_first_line(exc)}") from None
+
+    def _subscribe_inserted(self) -> None:
+        """Subscribe the tracked buses SUMO inserted in this step (subscribing returns the
+        step's values at once, so none of their steps is missed)."""
+        if self._waiting:
+            for v in libsumo.simulation.getDepartedIDList():
+                if v in self._waiting:
+                    libsumo.vehicle.subscribe(v, self._vars)
+                    self._waiting.discard(v)
 
     # ---------------------------------------------------------------- buses
     def add_bus(self, vehicle_id: str, route_id: str, *, depart_pos_m: float,
@@ -208,12 +224,12 @@ class SumoSession:
             libsumo.vehicle.add(vehicle_id, route_id, typeID=type_id, depart="now",
                                 departLane="best", departPos=repr(float(depart_pos_m)),
                                 departSpeed="0", arrivalPos=repr(float(arrival_pos_m)))
-            if not track:
-                return
-            libsumo.vehicle.subscribe(vehicle_id, self._vars)
         except libsumo.TraCIException as exc:
             raise SumoError(f"SUMO refused bus {vehicle_id!r} on route {route_id!r}: "
                             f"{_first_line(exc)}") from None
+        if not track:
+            return
+        self._waiting.add(vehicle_id)  # subscribed when SUMO inserts it (step)
         self._tracked.append(vehicle_id)
         self._tracked_set.add(vehicle_id)
         self._stopped[vehicle_id] = False
@@ -238,9 +254,10 @@ class SumoSession:
         """Take a bus out of the simulation (e.g. stranded)."""
         if vehicle_id in self._tracked_set:
             try:
-                # unsubscribe first: a bus removed before SUMO inserted it (lane full) keeps its
-                # subscription, and the next step fails with "Vehicle ... is not known"
-                libsumo.vehicle.unsubscribe(vehicle_id)
+                # unsubscribe first: a subscription outlives its vehicle, and the next step fails
+                # with "Vehicle ... is not known" (a bus still waiting to be inserted has none)
+                if vehicle_id not in self._waiting:
+                    libsumo.vehicle.unsubscribe(vehicle_id)
                 libsumo.vehicle.remove(vehicle_id)
             except libsumo.TraCIException:
                 pass  # already gone
@@ -260,6 +277,7 @@ class SumoSession:
     def _untrack(self, vehicle_id: str) -> None:
         self._tracked.remove(vehicle_id)
         self._tracked_set.discard(vehicle_id)
+        self._waiting.discard(vehicle_id)
         self._stopped.pop(vehicle_id, None)
 
     # ---------------------------------------------------------------- traffic
