@@ -65,13 +65,10 @@ class ErrorQuantiles:
         :math:`\lceil (n + 1) q \rceil / n`, so that a new trip is covered with probability
         at least q when past and new trips are exchangeable.
         """
-        if len(trips) < MIN_INTERVAL_TRIPS:
-            raise InputError(f"ErrorQuantiles.calibrate: needs at least {MIN_INTERVAL_TRIPS} "
-                             f"trips, got {len(trips)}")
         running = RunningErrorQuantiles(bins=bins, q_low=q_low, q_high=q_high)
         for progress, pred, final in trips:
             running.add(progress, pred, final)
-        return running.quantiles()
+        return running.quantiles()  # fewer than MIN_INTERVAL_TRIPS trips: InputError
 
     def interval(self, energy_trip_j, progress):
         """(P_low, P_high) of the trip energy for predictions made at ``progress`` [0, 1]
