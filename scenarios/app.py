@@ -64,6 +64,10 @@ SUMMARY_ORDER = ("trips_planned", "trips_served", "trips_cancelled", "late_depar
                  "stored_energy_change_kwh", "net_charging_cost_eur", "layover_violations",
                  "sumo_teleports")
 RUN_MODES = tuple(m.value for m in RunMode)
+#: the plant's truth of each trip in the per-trip table: the pack's energy, its split into the
+#: wheels' traction, the auxiliaries and the pack's own losses, and the cabin when it left
+TRUE_TRIP_ENERGY_COLUMNS = ("energy_battery_true_kwh", "energy_traction_true_kwh", "energy_aux_true_kwh",
+                            "energy_battery_loss_true_kwh", "cabin_at_departure_c")
 
 
 @dataclass
@@ -270,7 +274,8 @@ def trip_table(day: DayResult, eng: EngineResult, predictions: pd.DataFrame) -> 
         per_trip["wape_percent"] = np.nan
         per_trip["drove_whole_route"] = per_trip["teleported_by_sumo"] = False
         per_trip = per_trip.merge(predictions, on="trip_id", how="left")
-        per_trip["energy_battery_true_kwh"] = np.nan
+        for c in TRUE_TRIP_ENERGY_COLUMNS:
+            per_trip[c] = np.nan
         return per_trip
     q = eng.trips[["trip_id", "wape_percent", "pe_start_percent", "energy_consumed_kwh",
                    "finished", "teleported"]].rename(columns={
@@ -280,7 +285,7 @@ def trip_table(day: DayResult, eng: EngineResult, predictions: pd.DataFrame) -> 
     for flag in ("drove_whole_route", "teleported_by_sumo"):  # a trip never driven: False
         per_trip[flag] = per_trip[flag].astype("boolean").fillna(False).astype(bool)
     per_trip = per_trip.merge(predictions, on="trip_id", how="left")
-    return per_trip.merge(eng.trips[["trip_id", "energy_battery_true_kwh"]], on="trip_id", how="left")
+    return per_trip.merge(eng.trips[["trip_id", *TRUE_TRIP_ENERGY_COLUMNS]], on="trip_id", how="left")
 
 
 def prediction_quality(per_trip: pd.DataFrame) -> dict:

@@ -51,6 +51,8 @@ class LedgerBus:
     dh_m: float = 0.0
     driven_j: float = 0.0
     parked_j: float = 0.0       #: pack energy drawn while standing unplugged (idle or stranded) [J]
+    aux_plugged_j: float = 0.0  #: auxiliaries the charger fed while the bus was plugged in [J]
+    battery_loss_j: float = 0.0  #: the pack's internal (resistive) losses over the day [J]
     below_reserve_s: float = 0.0
     min_soc: float = 1.0
     trips_served: int = 0
@@ -326,10 +328,12 @@ class FleetLedger:
             self.status[x.trip] = "stranded"
         x.state = BusState.STRANDED
 
-    def charged(self, x: LedgerBus, gain_j: float, now: float, dt: float) -> None:
-        """The pack took ``gain_j`` from the charger in ``[now, now + dt)``."""
+    def charged(self, x: LedgerBus, gain_j: float, now: float, dt: float, aux_j: float = 0.0) -> None:
+        """The charger delivered ``gain_j`` in ``[now, now + dt)``, of which ``aux_j`` fed the
+        bus's own auxiliaries while plugged (the rest went into the pack)."""
         c = self.instance.charger(x.charger)
         x.charged_j += gain_j
+        x.aux_plugged_j += aux_j
         x.cost_eur += gain_j / c.efficiency * float(self.instance.tariff.price_eur_per_j(now))
         if x.soc >= x.target - 1e-9:
             self.end_charging(x, now + dt)
@@ -362,6 +366,12 @@ class FleetLedger:
             for x in self.buses)
 
     # ------------------------------------------------------------------ results
+    def book_battery_losses(self, loss_j) -> None:
+        """The packs' internal losses over the day [J], one value per bus in index order (the
+        plant's truth; where a day has no plant, as in the replay, they stay 0)."""
+        for x in self.buses:
+            x.battery_loss_j = float(loss_j[x.index])
+
     def close(self, now: float) -> None:
         """End the day at ``now``: charging stops, and the SOC series gets its end-of-day sample."""
         for x in self.buses:
@@ -395,6 +405,8 @@ class FleetLedger:
                                      energy_driven_kwh=x.driven_j / J_PER_KWH,
                                      energy_charged_kwh=x.charged_j / J_PER_KWH,
                                      energy_parked_kwh=x.parked_j / J_PER_KWH,
+                                     energy_aux_plugged_kwh=x.aux_plugged_j / J_PER_KWH,
+                                     energy_battery_loss_kwh=x.battery_loss_j / J_PER_KWH,
                                      charging_cost_eur=x.cost_eur, deadhead_km=x.deadhead_m / 1000.0,
                                      min_soc=x.min_soc, minutes_below_reserve=x.below_reserve_s / 60.0,
                                      stranded=x.state == BusState.STRANDED,

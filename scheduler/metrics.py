@@ -2,8 +2,9 @@
 
 per_trip columns used: status (served/cancelled/stranded/not_served), departure_delay_s, wape_percent.
 per_bus columns used: is_spare, trips_served, min_soc, minutes_below_reserve, stranded,
-energy_driven_kwh, energy_charged_kwh, energy_parked_kwh (optional: 0 where a day books no
-parked draw), charging_cost_eur, deadhead_km.
+energy_driven_kwh, energy_charged_kwh, energy_parked_kwh, energy_aux_plugged_kwh,
+energy_battery_loss_kwh (the last three optional: 0 where a day books none), charging_cost_eur,
+deadhead_km.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ import pandas as pd
 SUMMARY_KEYS = ("mode", "trips_planned", "trips_served", "trips_cancelled", "late_departures_1min",
                 "late_departures_3min", "mean_departure_delay_s", "p95_departure_delay_s", "buses_used",
                 "spares_used", "min_soc", "bus_minutes_below_reserve", "stranded_buses", "energy_driven_kwh",
-                "energy_charged_kwh", "energy_parked_kwh", "charging_cost_eur", "deadhead_km", "wape_mean_percent", "seed", "traffic",
+                "energy_charged_kwh", "energy_parked_kwh", "energy_aux_plugged_kwh", "energy_battery_loss_kwh",
+                "charging_cost_eur", "deadhead_km", "wape_mean_percent", "seed", "traffic",
                 "layover_violations", "end_stored_energy_kwh", "stored_energy_change_kwh",
                 "net_charging_cost_eur", "stored_energy_value_eur_per_kwh")
 
@@ -74,7 +76,8 @@ def summarize(per_trip: pd.DataFrame, per_bus: pd.DataFrame, mode: str, seed: in
         "stranded_buses": int(per_bus["stranded"].sum()),
         "energy_driven_kwh": float(per_bus["energy_driven_kwh"].sum()),
         "energy_charged_kwh": float(per_bus["energy_charged_kwh"].sum()),
-        "energy_parked_kwh": float(per_bus["energy_parked_kwh"].sum()) if "energy_parked_kwh" in per_bus else 0.0,
+        **{k: float(per_bus[k].sum()) if k in per_bus else 0.0
+           for k in ("energy_parked_kwh", "energy_aux_plugged_kwh", "energy_battery_loss_kwh")},
         "charging_cost_eur": float(per_bus["charging_cost_eur"].sum()),
         "deadhead_km": float(per_bus["deadhead_km"].sum()),
         "wape_mean_percent": float(wape.mean()) if len(wape) else math.nan,

@@ -151,6 +151,11 @@ class Engine:
         self.teleports = 0
         self.collisions = 0
         self.last_truth = None
+        # per trip, the steps it drove in SUMO (as its battery energy): the auxiliaries' energy
+        # and the pack's internal losses [J], read when it closes (reset when it starts)
+        self._trip_aux_j = np.zeros(n)
+        self._trip_loss_j = np.zeros(n)
+        self._loss_seen_j = np.zeros(n)
         # probe data: the distinct edges of all lines, polled together
         self.probe_edges = tuple(dict.fromkeys(e for ln in built.lines for e in ln.edges))
         self._probe_rows: list[tuple] = []
@@ -190,9 +195,11 @@ class Engine:
             ecp = OnlineECP(route, self.setup.ecp_params)
             shadow = self._next_adaptive(bus, route) if self.setup.shadow_adaptive else None
         self.plant.start_trip(bus, self.time_s)  # the load it leaves the terminal with
+        self._trip_aux_j[bus] = self._trip_loss_j[bus] = 0.0
         if self.external:  # SUMO's model computes with the plant's true mass, load included
             self.sumo.set_mass(vid, self.plant.mass_kg[bus])
-        self._trip[bus] = TripLog(trip_id, line_id, bus, vid, route, ecp, self.time_s, shadow=shadow)
+        self._trip[bus] = TripLog(trip_id, line_id, bus, vid, route, ecp, self.time_s, shadow=shadow,
+                                  cabin_at_departure_c=float(self.plant.cabin_temperature_c[bus]))
         if BATCHED_ECP and FleetECP.supports(ecp):
             self._slot[bus] = self._fleet_ecp.attach(ecp)
         self._bus_of_vehicle[vid] = bus
@@ -295,6 +302,9 @@ class Engine:
         self.last_truth = truth
         traction_j = truth.traction_power_w * dt
         battery_j = truth.step_energy_j
+        self._trip_aux_j[idx] += truth.aux_power_w[idx] * dt
+        self._trip_loss_j[idx] += truth.battery_loss_j[idx] - self._loss_seen_j[idx]
+        self._loss_seen_j[:] = truth.battery_loss_j
         signals = [a[idx] for a in (sig.gps_lon_deg, sig.gps_lat_deg, sig.speed_mps,
                                      sig.hv_voltage_v, sig.hv_current_a, sig.ecas_weight_kg,
                                      sig.standstill, sig.kneeling, sig.accelerator_pressed)]
@@ -351,6 +361,8 @@ class Engine:
         log = self._trip[bus]
         row = log.row(t, traffic=self.setup.traffic, seed=self.setup.seed, bus_id=self.bus_ids[bus])
         row["plant_model"] = self.setup.plant_model
+        row["energy_aux_true_kwh"] = float(self._trip_aux_j[bus]) / J_PER_KWH
+        row["energy_battery_loss_true_kwh"] = float(self._trip_loss_j[bus]) / J_PER_KWH
         self._trip_rows.append(row)
         self._samples[log.trip_id] = log.samples()
         self._bus_of_vehicle.pop(log.vehicle_id, None)

@@ -155,8 +155,9 @@ class _Day:
             elif state == _CHARGING:
                 # what the charger delivered at the terminals: the pack's intake (the plant's
                 # terminal energy, negative when charging) plus the bus's own auxiliaries
-                fed = float(truth.aux_power_w[i]) * self.dt - energy_j[i]
-                ledger.charged(x, max(fed, 0.0), now, self.dt)
+                aux_j = float(truth.aux_power_w[i]) * self.dt
+                fed = aux_j - energy_j[i]
+                ledger.charged(x, max(fed, 0.0), now, self.dt, aux_j=min(aux_j, max(fed, 0.0)))
             elif state == _DEADHEADING:
                 ledger.drive(x, energy_j[i])
                 if soc[i] <= soc_min:
@@ -172,6 +173,13 @@ class _Day:
                             columns=["trip_id", "predicted_battery_at_start_kwh", "predicted_p90_at_start_kwh"])
 
 
+def _battery_loss_j(engine: Engine) -> np.ndarray:
+    """The packs' internal losses so far [J] per bus (the plant's running total; zeros before
+    its first step)."""
+    truth = engine.last_truth
+    return np.zeros(engine.setup.n_buses) if truth is None else truth.battery_loss_j.copy()
+
+
 def run_day(engine: Engine, instance: Instance, dispatcher: Dispatcher, *,
             observe_interval_s: float, seed: int, traffic: str, progress=None,
             modes: OnlineModes | None = None) -> DayRun:
@@ -180,6 +188,7 @@ def run_day(engine: Engine, instance: Instance, dispatcher: Dispatcher, *,
 
     ``modes`` None predicts in the paper's mode."""
     day = _Day(engine, instance, modes if modes is not None else OnlineModes("paper", engine.route))
+    loss0_j = _battery_loss_j(engine)
     next_obs = next_sample = engine.time_s
     last_departure = float(instance.timetable.column("departure_s").max())
     while engine.time_s < engine.setup.end_s:
@@ -196,6 +205,7 @@ def run_day(engine: Engine, instance: Instance, dispatcher: Dispatcher, *,
             progress(now)
         if now > last_departure and day.ledger.finished():
             break
+    day.ledger.book_battery_losses(_battery_loss_j(engine) - loss0_j)
     day.ledger.close(engine.time_s)
     result = engine.result()
     dh = instance.deadheads

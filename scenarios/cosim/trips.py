@@ -52,6 +52,7 @@ class TripLog:
     traction_true_j: float = 0.0
     battery_true_j: float = 0.0
     shadow: Optional[object] = None  #: an adaptive ECP run beside ``ecp`` on the same signals
+    cabin_at_departure_c: float = float("nan")  #: the true cabin temperature when the trip was started [C]
     energy_trip_adaptive_j: list = field(default_factory=list)
     time_remaining_adaptive_s: list = field(default_factory=list)
 
@@ -108,6 +109,7 @@ class TripLog:
             energy_consumed_kwh=final / J_PER_KWH,
             energy_traction_true_kwh=self.traction_true_j / J_PER_KWH,
             energy_battery_true_kwh=self.battery_true_j / J_PER_KWH,
+            cabin_at_departure_c=self.cabin_at_departure_c,
             energy_per_km_kwh=final / J_PER_KWH / (length_m / M_PER_KM),
             predicted_at_start_kwh=e0 / J_PER_KWH,
             predicted_duration_at_start_s=self.time_remaining_s[0] if n else np.nan,

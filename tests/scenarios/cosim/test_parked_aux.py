@@ -106,3 +106,40 @@ def test_the_parked_draw_is_booked_bus_by_bus(short_day):
     for b in drove - charged:  # a warm layover after the trip: well above standby over the day
         assert bus.loc[b, "energy_parked_kwh"] > 2.0 * standby_w * span_s / J_PER_KWH, b
     assert res.summary["energy_parked_kwh"] == pytest.approx(bus.energy_parked_kwh.sum())
+
+
+def test_a_days_energy_closes_on_the_packs_chemistry(short_day):
+    """Every bus's chemical energy drop (the plant's OCV curve between its start and end SOC)
+    is what it drove and stood on, less what the charger put into the pack (charged minus the
+    auxiliaries it fed while plugged), plus the pack's internal losses: the split that traces a
+    day's energy (docs/fair.md round 24). Without the losses, or with the plugged auxiliaries
+    counted as stored, it does not close."""
+    prep, res = short_day
+    bus = res.day.per_bus
+    battery = prep.wiring.plant.battery
+    chem_kwh = (battery.stored_energy_j(bus.start_soc.to_numpy()) - battery.stored_energy_j(bus.end_soc.to_numpy())) / J_PER_KWH
+    into_pack = bus.energy_charged_kwh - bus.energy_aux_plugged_kwh
+    out_kwh = (bus.energy_driven_kwh + bus.energy_parked_kwh - into_pack + bus.energy_battery_loss_kwh).to_numpy()
+    throughput = (bus.energy_driven_kwh + bus.energy_parked_kwh + bus.energy_charged_kwh).to_numpy()
+    assert np.all(np.abs(chem_kwh - out_kwh) <= 1e-3 * throughput + 1e-3)
+    plugged = bus.energy_charged_kwh.to_numpy() > 1.0
+    assert plugged.sum() >= 2 and np.all(bus.energy_aux_plugged_kwh.to_numpy()[plugged] > 0.1)
+    assert np.all(bus.energy_aux_plugged_kwh.to_numpy()[~plugged] == 0.0)
+    assert np.all(bus.energy_battery_loss_kwh.to_numpy() > 0.0)  # every pack fed at least its standby
+    for s in ("energy_aux_plugged_kwh", "energy_battery_loss_kwh"):
+        assert res.summary[s] == pytest.approx(bus[s].sum())
+
+
+def test_a_trips_battery_energy_is_its_traction_and_auxiliaries(short_day):
+    """Per trip, the pack's terminal energy splits into the wheels' traction and the
+    auxiliaries; the pack's own losses come on top; the cabin's temperature when it left is
+    recorded (a bus that stood warm leaves near the 18 C set point, none below the ambient)."""
+    prep, res = short_day
+    t = res.per_trip[res.per_trip.status == "served"]
+    assert len(t) == 3
+    total = t.energy_traction_true_kwh + t.energy_aux_true_kwh
+    assert np.allclose(t.energy_battery_true_kwh, total, rtol=1e-9, atol=1e-9)
+    assert np.all(t.energy_aux_true_kwh > 0.2 * t.energy_battery_true_kwh)  # 0 C: heating is a large share
+    assert np.all((t.energy_battery_loss_true_kwh > 0.005 * t.energy_battery_true_kwh)
+                  & (t.energy_battery_loss_true_kwh < 0.1 * t.energy_battery_true_kwh))
+    assert np.all((t.cabin_at_departure_c > -10.0) & (t.cabin_at_departure_c <= 18.5))
