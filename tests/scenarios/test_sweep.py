@@ -442,7 +442,11 @@ def test_the_fixed_history_file_without_predictions_differs_only_there():
 
 
 @pytest.mark.parametrize("name, base", [("fair_fleet_heldout_predictions", "fair_fleet_static_dynamic"),
-                                        ("fair_fleet_heldout_no_predictions", "fair_fleet_no_predictions")])
+                                        ("fair_fleet_heldout_no_predictions", "fair_fleet_no_predictions"),
+                                        ("fair_fleet_one_plug_history_p95_check_heldout",
+                                         "fair_fleet_one_plug_history_p95_check"),
+                                        ("fair_fleet_one_plug_history_p95_check_no_predictions_heldout",
+                                         "fair_fleet_one_plug_history_p95_check_no_predictions")])
 def test_the_held_out_files_are_their_base_on_new_seeds(name, base):
     held = load_sweep(REPO / "scenarios" / "sweeps" / f"{name}.toml")
     ref = load_sweep(REPO / "scenarios" / "sweeps" / f"{base}.toml")
