@@ -490,9 +490,12 @@ def _client(scheduler: str | None, workers: int):
     # spawned (not forked) workers: libsumo's state must never be copied into a child
     dask.config.set({"distributed.scheduler.allowed-failures": 0,
                      "distributed.worker.multiprocessing-method": "spawn"})
+    # CRITICAL only: a failed run is recorded from its future (failures/*.json) with its one-line
+    # error; what dask logs at ERROR besides is teardown noise (a worker's heartbeat racing the
+    # scheduler's close printed a traceback after a finished sweep, round 24)
     cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                        dashboard_address=":0", memory_limit=0,
-                                       silence_logs=40)
+                                       silence_logs=50)
     return distributed.Client(cluster), cluster
 
 
