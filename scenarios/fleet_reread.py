@@ -10,8 +10,9 @@ A runs table has one row per (policy, seed, fleet) day a search ran, with the co
 such tables). For every walk this replays :func:`scenarios.fleet_search.next_fleet` on the days
 it ran, plainly (``--confirm-below 1``) and with ``K``, and says where each stands: ``found``
 with its smallest reliable fleet, ``not reached``, or ``needs`` with the fleet the rule would
-run next; then, per group, each policy's confirmed walks against ``static``'s seed by seed
-(fewer, as many, more buses, undecided while a walk needs a run; sign test). Running the needed fleets (``python -m scenarios.fleet_search FILE --seeds S
+run next; then, per group, each policy's confirmed walks against ``static``'s seed by seed, and each
+dispatcher's against ``dynamic_no_predictions``'s (fewer, as many, more buses, undecided while a
+walk needs a run; sign test). Running the needed fleets (``python -m scenarios.fleet_search FILE --seeds S
 --start-buses B --max-extra 0``) and adding their rows answers them; a walk may need more than
 one such round.
 
@@ -37,7 +38,7 @@ from scenarios.cli import EXIT_OK, HelpFormatter, run_cli
 from scenarios.fleet_search import fleet_comparison, next_fleet, reliable
 from scenarios.outputs import atomic_write
 
-__all__ = ["reread", "comparison", "read_runs", "main"]
+__all__ = ["reread", "comparison", "comparisons", "read_runs", "main"]
 
 _NEEDED = ("policy", "seed", "fleet_total", "reliable")
 _GROUPS = ("traffic", "plugs")
@@ -85,6 +86,16 @@ def comparison(table: pd.DataFrame, against: str = "static") -> pd.DataFrame:
                                    smallest_fleet=g["confirmed_fleet"], top_fleet=float("inf")))
         frames.append(fleet_comparison(fleets, against).rename(columns={"traffic": "group"}))
     return pd.concat(frames, ignore_index=True)
+
+
+def comparisons(table: pd.DataFrame) -> pd.DataFrame:
+    """As the search's ``fleet_comparison.csv``: every policy against ``static``, and every
+    dispatcher against ``dynamic_no_predictions`` (what the predictions add); each part empty
+    where its reference policy has no walks."""
+    frames = [comparison(table, "static"),
+              comparison(table[table["policy"] != "static"], "dynamic_no_predictions")]
+    frames = [f for f in frames if len(f)]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
 _LATE_NEEDED = ("trips_cancelled", "stranded_buses", "late_departures_3min")
@@ -166,7 +177,9 @@ def main(argv=None) -> int:
             atomic_write(args.out, lambda p: table.to_csv(p, index=False))
         with pd.option_context("display.width", 180, "display.max_rows", 500):
             print(table.to_string(index=False))
-            print(comparison(table).round(3).to_string(index=False))
+            both = comparisons(table)
+            print(both.round(3).to_string(index=False) if len(both)
+                  else "(no policy to compare against: neither static nor dynamic_no_predictions walks)")
         return EXIT_OK
 
     return run_cli(body)

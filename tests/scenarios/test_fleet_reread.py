@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from ecp.errors import InputError
-from scenarios.fleet_reread import comparison, main, read_runs, reread
+from scenarios.fleet_reread import comparison, comparisons, main, read_runs, reread
 
 # round 10's seed-4 walk of the two-plug day (docs/fair_results/sumo_heavy_round10_runs.csv):
 # one spare, start 13, reliable at 8-12 and 14, a bus stranded at 13 and at 7
@@ -116,3 +116,19 @@ def test_the_comparison_counts_the_confirmed_walks_against_static(tmp_path):
     # seed 1: 8 against 9, fewer; seed 2: static never reliable, dynamic still needs 10: undecided
     assert (c.policy, c.fewer, c.same, c.more, c.undecided) == ("dynamic", 1, 0, 0, 1)
     assert comparison(t[t.policy == "dynamic"]).empty
+
+
+def test_the_dispatchers_are_compared_with_no_predictions_too(tmp_path, capsys):
+    """Without static walks (a held-out check of the predictions, round 25) the re-read still
+    says what the predictions add, as the search's fleet_comparison.csv does."""
+    rows = ([("dynamic_no_predictions", s, f, f >= 15) for s in (1, 2) for f in range(12, 18)]
+            + [("dynamic", 1, f, f >= 13) for f in range(11, 18)] + [("dynamic", 2, f, f >= 16) for f in range(13, 18)])
+    path = _table(tmp_path, rows)
+    t = reread(read_runs([path]), 17, 17, confirm_below=2)
+    c = comparisons(t).iloc[0]
+    assert (c.policy, c.against, c.fewer, c.same, c.more, c.undecided) == ("dynamic", "dynamic_no_predictions", 1, 0, 1, 0)
+    assert main([str(path), "--start-fleet", "17", "--top-fleet", "17"]) == 0
+    assert "dynamic_no_predictions" in capsys.readouterr().out.splitlines()[-1]
+    only = _table(tmp_path, [r for r in rows if r[0] == "dynamic"], name="only.csv")
+    assert main([str(only), "--start-fleet", "17", "--top-fleet", "17"]) == 0
+    assert "no policy to compare against" in capsys.readouterr().out
