@@ -53,6 +53,10 @@ class LedgerBus:
     parked_j: float = 0.0       #: pack energy drawn while standing unplugged (idle or stranded) [J]
     aux_plugged_j: float = 0.0  #: auxiliaries the charger fed while the bus was plugged in [J]
     battery_loss_j: float = 0.0  #: the pack's internal (resistive) losses over the day [J]
+    #: the pack's chemical energy at the start and end of the day (the plant's OCV curve) [J];
+    #: NaN where a day has no plant (the replay)
+    chemical_start_j: float = float("nan")
+    chemical_end_j: float = float("nan")
     below_reserve_s: float = 0.0
     min_soc: float = 1.0
     trips_served: int = 0
@@ -366,6 +370,13 @@ class FleetLedger:
             for x in self.buses)
 
     # ------------------------------------------------------------------ results
+    def book_chemical_energy(self, start_j, end_j) -> None:
+        """The packs' chemical energy at the day's start and end [J], one value per bus in index
+        order (the plant's OCV curve integrated to each SOC): the end state valued on what the
+        cells hold rather than SOC x nominal capacity (docs/fair.md round 24)."""
+        for x in self.buses:
+            x.chemical_start_j, x.chemical_end_j = float(start_j[x.index]), float(end_j[x.index])
+
     def book_battery_losses(self, loss_j) -> None:
         """The packs' internal losses over the day [J], one value per bus in index order (the
         plant's truth; where a day has no plant, as in the replay, they stay 0)."""
@@ -412,7 +423,9 @@ class FleetLedger:
                                      stranded=x.state == BusState.STRANDED,
                                      start_soc=x.soc0, end_soc=x.soc,
                                      start_stored_energy_kwh=x.soc0 * cap_kwh,
-                                     end_stored_energy_kwh=x.soc * cap_kwh) for x in self.buses])
+                                     end_stored_energy_kwh=x.soc * cap_kwh,
+                                     start_chemical_energy_kwh=x.chemical_start_j / J_PER_KWH,
+                                     end_chemical_energy_kwh=x.chemical_end_j / J_PER_KWH) for x in self.buses])
         soc = pd.DataFrame(self.soc_rows, columns=["bus_id", "time_s", "soc", "state"])
         soc.insert(0, "mode", mode)
         charging = pd.DataFrame(self.charge_rows,

@@ -20,7 +20,8 @@ SUMMARY_KEYS = ("mode", "trips_planned", "trips_served", "trips_cancelled", "lat
                 "energy_charged_kwh", "energy_parked_kwh", "energy_aux_plugged_kwh", "energy_battery_loss_kwh",
                 "charging_cost_eur", "deadhead_km", "wape_mean_percent", "seed", "traffic",
                 "layover_violations", "end_stored_energy_kwh", "stored_energy_change_kwh",
-                "net_charging_cost_eur", "stored_energy_value_eur_per_kwh")
+                "net_charging_cost_eur", "stored_energy_value_eur_per_kwh", "chemical_energy_change_kwh",
+                "net_charging_cost_chemical_eur")
 
 
 def layover_violations(per_trip: pd.DataFrame, min_turnaround_s: float) -> int:
@@ -42,13 +43,25 @@ def end_state(per_bus: pd.DataFrame, eur_per_stored_kwh: float) -> dict:
     net_charging_cost = charging_cost - (E_end - E_start) * v, with v the value of one stored kWh
     (the ledger uses the tariff's mean price over the service span over the chargers' mean
     efficiency), so a day that ends with fuller packs is not charged for energy it still holds.
-    per_bus columns used: start_stored_energy_kwh, end_stored_energy_kwh, charging_cost_eur.
+    The ``chemical`` pair values the change of what the cells hold instead (the plant's OCV
+    curve integrated between the SOCs, booked by the co-simulation): SOC x nominal capacity
+    overstates a pack's deficit low in its range, where the OCV is below its mean (by 3.2 kWh
+    of a 15.5 kWh gap on round 24's days); NaN where a day has no plant.
+    per_bus columns used: start_stored_energy_kwh, end_stored_energy_kwh, charging_cost_eur,
+    start_chemical_energy_kwh and end_chemical_energy_kwh (optional).
     """
     end = float(per_bus["end_stored_energy_kwh"].sum())
     change = end - float(per_bus["start_stored_energy_kwh"].sum())
+    cost = float(per_bus["charging_cost_eur"].sum())
+    booked = "end_chemical_energy_kwh" in per_bus and per_bus["end_chemical_energy_kwh"].notna().all() \
+        and per_bus["start_chemical_energy_kwh"].notna().all()
+    chem = (float(per_bus["end_chemical_energy_kwh"].sum() - per_bus["start_chemical_energy_kwh"].sum())
+            if booked else math.nan)
     return {"end_stored_energy_kwh": end, "stored_energy_change_kwh": change,
-            "net_charging_cost_eur": float(per_bus["charging_cost_eur"].sum()) - change * eur_per_stored_kwh,
-            "stored_energy_value_eur_per_kwh": float(eur_per_stored_kwh)}
+            "net_charging_cost_eur": cost - change * eur_per_stored_kwh,
+            "stored_energy_value_eur_per_kwh": float(eur_per_stored_kwh),
+            "chemical_energy_change_kwh": chem,
+            "net_charging_cost_chemical_eur": cost - chem * eur_per_stored_kwh}
 
 
 def summarize(per_trip: pd.DataFrame, per_bus: pd.DataFrame, mode: str, seed: int, traffic: str,

@@ -189,6 +189,7 @@ def run_day(engine: Engine, instance: Instance, dispatcher: Dispatcher, *,
     ``modes`` None predicts in the paper's mode."""
     day = _Day(engine, instance, modes if modes is not None else OnlineModes("paper", engine.route))
     loss0_j = _battery_loss_j(engine)
+    chemical0_j = engine.plant.battery.stored_energy_j(engine.plant.soc)
     next_obs = next_sample = engine.time_s
     last_departure = float(instance.timetable.column("departure_s").max())
     while engine.time_s < engine.setup.end_s:
@@ -206,6 +207,7 @@ def run_day(engine: Engine, instance: Instance, dispatcher: Dispatcher, *,
         if now > last_departure and day.ledger.finished():
             break
     day.ledger.book_battery_losses(_battery_loss_j(engine) - loss0_j)
+    day.ledger.book_chemical_energy(chemical0_j, engine.plant.battery.stored_energy_j(engine.plant.soc))
     day.ledger.close(engine.time_s)
     result = engine.result()
     dh = instance.deadheads

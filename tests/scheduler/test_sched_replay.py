@@ -34,6 +34,8 @@ def check_invariants(inst, res):
         g = g.sort_values("actual_departure_s")
         assert (g["actual_departure_s"].to_numpy()[1:] >= g["actual_arrival_s"].to_numpy()[:-1]).all()
     assert set(res.summary) == set(SUMMARY_KEYS)
+    # the replay has no plant: no chemistry to value the end state on (not a silent 0)
+    assert np.isnan(res.summary["chemical_energy_change_kwh"]) and np.isnan(res.summary["net_charging_cost_chemical_eur"])
 
 
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -143,3 +143,18 @@ def test_a_trips_battery_energy_is_its_traction_and_auxiliaries(short_day):
     assert np.all((t.energy_battery_loss_true_kwh > 0.005 * t.energy_battery_true_kwh)
                   & (t.energy_battery_loss_true_kwh < 0.1 * t.energy_battery_true_kwh))
     assert np.all((t.cabin_at_departure_c > -10.0) & (t.cabin_at_departure_c <= 18.5))
+
+
+def test_the_end_state_valued_on_the_chemistry(short_day):
+    """``net_charging_cost_chemical_eur`` values the change of what the cells hold (the plant's
+    OCV curve between each bus's start and end SOC); ``net_charging_cost_eur`` the SOC x nominal
+    capacity. They differ by the valuation term of round 24, small on this short day."""
+    prep, res = short_day
+    bus, s = res.day.per_bus, res.summary
+    battery = prep.wiring.plant.battery
+    chem_kwh = (battery.stored_energy_j(bus.end_soc.to_numpy()) - battery.stored_energy_j(bus.start_soc.to_numpy())).sum() / J_PER_KWH
+    assert s["chemical_energy_change_kwh"] == pytest.approx(chem_kwh, rel=1e-9)
+    v = s["stored_energy_value_eur_per_kwh"]
+    assert s["net_charging_cost_chemical_eur"] == pytest.approx(s["charging_cost_eur"] - chem_kwh * v, rel=1e-9)
+    assert s["chemical_energy_change_kwh"] != s["stored_energy_change_kwh"]
+    assert abs(s["chemical_energy_change_kwh"] - s["stored_energy_change_kwh"]) < 0.05 * abs(s["stored_energy_change_kwh"]) + 0.5
