@@ -38,7 +38,7 @@ from ecp.errors import InputError
 from scenarios.cli import EXIT_OK, HelpFormatter, run_cli
 from scenarios.fleet_search import policy_of
 from scenarios.outputs import atomic_write
-from scenarios.sweep import read_run, run_file_problem
+from scenarios.sweep import trusted_runs
 
 __all__ = ["run_rows", "matched_trips", "paired_table", "main"]
 
@@ -52,15 +52,8 @@ COLD_C = 5.0
 
 
 def _runs(directory: Path) -> list[tuple[dict, pd.DataFrame]]:
-    paths = sorted((Path(directory) / "runs").glob("*.parquet"))
-    if not paths:
-        raise InputError(f"{directory}: no finished runs (expected a sweep directory with runs/*.parquet)")
     out = []
-    for path in paths:
-        why = run_file_problem(path)
-        if why is not None:
-            raise InputError(f"{path}: {why}")
-        rec, trips = read_run(path)
+    for path, rec, trips in trusted_runs(directory):
         missing = [c for c in TRIP_TRUTH if c not in trips.columns]
         if missing:
             raise InputError(f"{path}: its trips lack {', '.join(missing)} (a run made before the energy "
@@ -168,9 +161,6 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
 
     def body() -> int:
-        for d in args.dirs:
-            if not d.is_dir():
-                raise InputError(f"{d}: not a directory")
         runs, served = run_rows(args.dirs)
         table = paired_table(runs, matched_trips(served))
         if args.out is not None:

@@ -435,6 +435,24 @@ def run_file_problem(path: Path) -> str | None:
     return None
 
 
+def trusted_runs(directory: Path):
+    """Every finished run of a sweep directory as ``(path, record, trips)``, in file order, for
+    tools that read a sweep's days; a missing directory, one without runs or a run file that
+    cannot be trusted (:func:`run_file_problem`) is bad input (:class:`InputError`)."""
+    d = Path(directory)
+    if not d.is_dir():
+        raise InputError(f"{d}: not a directory")
+    paths = sorted((d / "runs").glob("*.parquet"))
+    if not paths:
+        raise InputError(f"{d}: no finished runs (expected a sweep directory with runs/*.parquet)")
+    for path in paths:
+        why = run_file_problem(path)
+        if why is not None:
+            raise InputError(f"{path}: {why}")
+        rec, trips = read_run(path)
+        yield path, rec, trips
+
+
 def _run_files(out: Path) -> tuple[list[Path], list[tuple[Path, str]]]:
     ok, ignored = [], []
     for path in sorted((Path(out) / "runs").glob("*.parquet")):

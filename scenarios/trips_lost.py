@@ -31,7 +31,7 @@ from ecp.errors import InputError
 from scenarios.cli import EXIT_OK, HelpFormatter, run_cli
 from scenarios.fleet_search import policy_of
 from scenarios.outputs import atomic_write
-from scenarios.sweep import read_run, run_file_problem
+from scenarios.sweep import trusted_runs
 
 __all__ = ["trip_outcomes", "lost_table", "main"]
 
@@ -44,15 +44,8 @@ COLUMNS = ("traffic", "sweep", "policy", "variant", "fleet_buses", "trip_id", "l
 def trip_outcomes(directory: Path) -> pd.DataFrame:
     """Every trip row of a sweep directory's finished runs, with ``sweep``, ``policy``, ``variant``,
     ``fleet_buses`` and ``traffic`` of its run; run files that cannot be trusted are refused."""
-    runs = sorted((Path(directory) / "runs").glob("*.parquet"))
-    if not runs:
-        raise InputError(f"{directory}: no finished runs (expected a sweep directory with runs/*.parquet)")
     frames = []
-    for path in runs:
-        why = run_file_problem(path)
-        if why is not None:
-            raise InputError(f"{path}: {why}")
-        rec, trips = read_run(path)
+    for _, rec, trips in trusted_runs(directory):
         point = {k: v for k, v in rec["point"]}
         variant = ", ".join(f"{k}={v}" for k, v in point.items() if k not in _AXES_NOT_VARIANT)
         for mode, t in trips.groupby("mode"):
@@ -113,9 +106,6 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
 
     def body() -> int:
-        for d in args.dirs:
-            if not d.is_dir():
-                raise InputError(f"{d}: not a directory")
         # a run held by two directories (a walk and its bounded re-walk) is one day, counted once
         trips = pd.concat([trip_outcomes(d) for d in args.dirs], ignore_index=True).drop_duplicates(
             ["run_id", "mode", "trip_id"])
